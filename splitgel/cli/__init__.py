@@ -1,0 +1,64 @@
+"""The ``splitgel`` command line: ``run``, ``equilibrium``, ``validate``, ``demo``.
+
+Exit codes: 0 done, 1 numerical failure (message says where and why), 2 bad input
+(one line on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+from ..errors import InputError, NumericalFailure
+
+#: subcommand -> module under splitgel.cli providing ``add_parser(sub)`` and ``main(args)``
+COMMANDS = {
+    "equilibrium": "equilibrium",
+    "validate": "validate",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports a usage error as one line and exit code 2."""
+
+    def error(self, message):
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="splitgel", description=__doc__.splitlines()[0])
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser, required=True)
+    for name, module in COMMANDS.items():
+        mod = importlib.import_module(f"{__name__}.{module}")
+        p = mod.add_parser(sub)
+        p.set_defaults(_handler=mod.main)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else (logging.WARNING if args.quiet else logging.INFO),
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        return int(args._handler(args) or 0)
+    except InputError as exc:
+        sys.stderr.write(f"splitgel: error: {exc}\n")
+        return 2
+    except NumericalFailure as exc:
+        sys.stderr.write(f"splitgel: numerical failure: {exc}\n")
+        return 1
+    except KeyboardInterrupt:
+        sys.stderr.write("splitgel: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
