@@ -15,6 +15,7 @@ from ..errors import InputError, NumericalFailure
 
 #: subcommand -> module under splitgel.cli providing ``add_parser(sub)`` and ``main(args)``
 COMMANDS = {
+    "run": "run",
     "equilibrium": "equilibrium",
     "validate": "validate",
 }
@@ -30,7 +31,6 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="splitgel", description=__doc__.splitlines()[0])
-    parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser, required=True)
     for name, module in COMMANDS.items():
@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(
-        level=logging.DEBUG if args.verbose else (logging.WARNING if args.quiet else logging.INFO),
+        level=logging.DEBUG if args.verbose else (logging.WARNING if getattr(args, "quiet", False) else logging.INFO),
         format="%(levelname)s %(name)s: %(message)s",
     )
     try:

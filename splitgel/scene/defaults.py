@@ -1,0 +1,83 @@
+"""Every scene key, its default and its meaning (the layered parameter set).
+
+Layers, lowest first: these defaults, the ``material.gel`` preset, the scene
+file, ``--set KEY=VALUE`` overrides.  A key not listed here is an error, except
+inside the free-form tables named in :data:`FREE_TABLES`.
+"""
+
+from __future__ import annotations
+
+#: section -> key -> (default, meaning)
+DEFAULTS: dict[str, dict[str, tuple]] = {
+    "scene": {
+        "name": ("scene", "a name for the run"),
+        "physics": (["mechanics"], 'processes built and solved: any of "mechanics", "diffusion", "heat"'),
+        "kind": ("3d", '"3d", "plane_strain" or "axisymmetric"'),
+        "length_m": (1e-3, "physical size (m) of one mesh length unit; tbar = D t / L^2 uses it for t_s"),
+    },
+    "material": {
+        "gel": ("", 'optional preset ("B03", "B07") giving Nv and D'),
+        "Nv": (0.01, "crosslink density N nu (-)"),
+        "D": (1.2e-8, "solvent diffusivity (m^2/s)"),
+        "A0": (-12.947, "chi0 = A0 + B0 T"),
+        "B0": (0.04496, "chi0 = A0 + B0 T (1/K)"),
+        "A1": (17.92, "chi1 = A1 + B1 T"),
+        "B1": (-0.0569, "chi1 = A1 + B1 T (1/K)"),
+    },
+    "initial": {
+        "T": (303.0, "temperature (K) of the state the mesh is drawn in"),
+        "mu": (0.0, "chemical potential (kT) of that state"),
+        "stretch": ("free", '"free" (free-swelling equilibrium at initial T, mu), a number, or [l1, l2, l3]'),
+    },
+    "bath": {
+        "T": (303.0, "bath temperature (K) after t = 0"),
+        "mu": (0.0, "bath chemical potential (kT) after t = 0"),
+        "faces": ([], "boundary names in contact with the bath (transport scenes)"),
+    },
+    "mesh": {
+        "shape": ("box", '"box", "layer", "disk" (axisymmetric r-z section) or "file"'),
+        "size": ([1.0, 1.0, 1.0], "lengths of the box / [width, thickness] of a layer / [radius, thickness] of a disk"),
+        "cells": ([4, 4, 4], "cells per direction"),
+        "element": ("hex", '"hex", "quad", "tet" or "tri" (tri/tet: mechanics-only scenes)'),
+        "order": (1, "polynomial order of the displacement (1 or 2)"),
+        "file": ("", "mesh file read with meshio (shape = \"file\")"),
+        "distort": (0.0, "random interior node perturbation, as a fraction of the cell size"),
+    },
+    "bc": {},
+    "load": {
+        "T": ([], "static scenes: the temperature path (K), one history row per converged point"),
+        "mu": ([], "static scenes: a bath chemical-potential path (kT) instead of T"),
+    },
+    "time": {
+        "end": (1.0, "end time in tbar = D t / L^2"),
+        "dt0": (1e-6, "first step (tbar)"),
+        "dt_min": (1e-12, "smallest step before the run stops with a diagnosis"),
+        "dt_max": (0.05, "largest step (tbar)"),
+        "growth": (1.5, "step growth factor on easy steps"),
+        "iterations": (30, "fixed-stress iterations per step at most (1 = one-pass staggering)"),
+        "tol": (1e-8, "coupled residual tolerance of the fixed-stress iterations"),
+        "equilibrium_tol": (1e-4, "relative change of probe D's stretch that counts as equilibrium"),
+    },
+    "solver": {
+        "linear": ("superlu", "mechanics linear solver by name"),
+        "newton_rtol": (1e-10, "Newton relative residual tolerance"),
+        "newton_maxit": (30, "Newton iterations at most"),
+        "transport": ("lu", 'FiPy solver: "lu", "pcg" or "gmres"'),
+        "transport_tol": (1e-10, "FiPy solver tolerance"),
+    },
+    "output": {
+        "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),
+        "xdmf": (True, "write fields.xdmf for ParaView"),
+        "every": (1, "write fields every N accepted steps"),
+        "figures": (True, "write PNG figures"),
+        "checkpoint_every": (10, "checkpoint every N accepted steps (0: never)"),
+    },
+}
+
+#: tables whose keys are user names, not schema keys
+FREE_TABLES = {("bc",), ("output", "probes")}
+
+PHYSICS = ("mechanics", "diffusion", "heat")
+KINDS = ("3d", "plane_strain", "axisymmetric")
+SHAPES = ("box", "layer", "disk", "file")
+ELEMENTS = ("hex", "quad", "tet", "tri")

@@ -1,0 +1,279 @@
+"""Scene files: TOML read, layered over the defaults, validated strictly.
+
+>>> scene = load_scene("studies/free_swelling.toml", overrides=["material.Nv=0.005"])
+>>> scene["material"]["Nv"]
+0.005
+
+Every problem is an :class:`~splitgel.errors.InputError` whose message is one
+line naming the key (and the closest valid key for a typo).
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import tomllib
+from pathlib import Path
+
+from ..errors import InputError
+from ..material.params import CHI_FIT_RANGE, PRESETS, Gel
+from .defaults import DEFAULTS, ELEMENTS, FREE_TABLES, KINDS, PHYSICS, SHAPES
+
+
+def defaults() -> dict:
+    """The default scene as a nested dict."""
+    return {sec: {k: copy.deepcopy(v[0]) for k, v in keys.items()} for sec, keys in DEFAULTS.items()}
+
+
+def all_keys() -> list[str]:
+    return [f"{s}.{k}" for s, keys in DEFAULTS.items() for k in keys] + [s for s in DEFAULTS]
+
+
+def _suggest(key: str) -> str:
+    close = difflib.get_close_matches(key, all_keys(), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+def parse_override(text: str) -> tuple[list[str], object]:
+    """``"a.b=VALUE"`` -> (["a", "b"], value), VALUE read as a TOML value.
+
+    A bare word that is not valid TOML (``material.gel=B07``) is taken as a string.
+    """
+    if "=" not in text:
+        raise InputError(f"--set expects KEY=VALUE, got {text!r}")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key:
+        raise InputError(f"--set expects KEY=VALUE, got {text!r}")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        if raw.strip() and all(c.isalnum() or c in "_-." for c in raw.strip()):
+            value = raw.strip()
+        else:
+            raise InputError(f"--set {key}: {raw!r} is not a TOML value") from None
+    return key.split("."), value
+
+
+def _merge(base: dict, layer: dict, prefix: tuple = ()) -> None:
+    for key, value in layer.items():
+        path = prefix + (key,)
+        dotted = ".".join(path)
+        if len(path) == 1:
+            if key not in DEFAULTS:
+                raise InputError(f"unknown section '{key}'{_suggest(key)}")
+            if not isinstance(value, dict):
+                raise InputError(f"'{key}' must be a table")
+            if (key,) in FREE_TABLES:
+                base[key] = {**base.get(key, {}), **value}
+            else:
+                _merge(base[key], value, path)
+            continue
+        section = DEFAULTS[path[0]]
+        if len(path) == 2 and key not in section:
+            raise InputError(f"unknown key '{dotted}'{_suggest(dotted)}")
+        if path in FREE_TABLES:
+            if not isinstance(value, dict):
+                raise InputError(f"'{dotted}' must be a table of name = value")
+            base[key] = {**base.get(key, {}), **value}
+        else:
+            base[key] = value
+
+
+def _set_path(doc: dict, path: list[str], value) -> None:
+    if len(path) == 1:
+        raise InputError(f"--set {path[0]}: give a full key such as '{path[0]}.name'")
+    sec = path[0]
+    if sec not in DEFAULTS:
+        raise InputError(f"unknown section '{sec}'{_suggest(sec)}")
+    if (sec,) in FREE_TABLES or (tuple(path[:2]) in FREE_TABLES and len(path) > 2):
+        node = doc[sec]
+        for p in path[1:-1]:
+            node = node.setdefault(p, {})
+        node[path[-1]] = value
+        return
+    dotted = ".".join(path)
+    if len(path) != 2 or path[1] not in DEFAULTS[sec]:
+        raise InputError(f"unknown key '{dotted}'{_suggest(dotted)}")
+    doc[sec][path[1]] = value
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_types(doc: dict) -> None:
+    for sec, keys in DEFAULTS.items():
+        for key, (default, _) in keys.items():
+            v = doc[sec][key]
+            where = f"{sec}.{key}"
+            if isinstance(default, bool):
+                ok = isinstance(v, bool)
+                want = "true or false"
+            elif isinstance(default, float):
+                ok = _is_number(v)
+                want = "a finite number"
+            elif isinstance(default, int):
+                ok = isinstance(v, int) and not isinstance(v, bool)
+                want = "an integer"
+            elif isinstance(default, list):
+                ok = isinstance(v, list)
+                want = "a list"
+            elif isinstance(default, dict):
+                ok = isinstance(v, dict)
+                want = "a table"
+            elif where == "initial.stretch":
+                ok = v == "free" or _is_number(v) or (
+                    isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v))
+                want = '"free", a number or [l1, l2, l3]'
+            else:
+                ok = isinstance(v, str)
+                want = "a string"
+            if not ok:
+                raise InputError(f"{where} must be {want}, got {v!r}")
+            if isinstance(default, float):
+                doc[sec][key] = float(v)
+
+
+def _positive(doc, sec, key, strict=True):
+    v = doc[sec][key]
+    if not (v > 0 if strict else v >= 0):
+        raise InputError(f"{sec}.{key} must be {'positive' if strict else 'non-negative'}, got {v!r}")
+
+
+def _check_values(doc: dict) -> None:
+    sc, mat, mesh, time = doc["scene"], doc["material"], doc["mesh"], doc["time"]
+    phys = sc["physics"]
+    if not phys or any(p not in PHYSICS for p in phys) or len(set(phys)) != len(phys):
+        raise InputError(f"scene.physics must be a non-empty list of distinct {PHYSICS}, got {phys!r}")
+    if sc["kind"] not in KINDS:
+        raise InputError(f"scene.kind must be one of {KINDS}, got {sc['kind']!r}")
+    _positive(doc, "scene", "length_m")
+    if mat["gel"] and mat["gel"] not in PRESETS:
+        raise InputError(f"material.gel must be one of {sorted(PRESETS)} or empty, got {mat['gel']!r}")
+    _positive(doc, "material", "Nv")
+    _positive(doc, "material", "D")
+    lo, hi = CHI_FIT_RANGE
+    for where, T in [("initial.T", doc["initial"]["T"]), ("bath.T", doc["bath"]["T"])] + [
+            (f"load.T[{i}]", t) for i, t in enumerate(doc["load"]["T"])]:
+        if not _is_number(T) or not lo <= T <= hi:
+            raise InputError(f"{where} = {T!r} K is outside the range the chi fit is meant for ({lo}-{hi} K)")
+    for i, m in enumerate(doc["load"]["mu"]):
+        if not _is_number(m):
+            raise InputError(f"load.mu[{i}] must be a finite number, got {m!r}")
+    if mesh["shape"] not in SHAPES:
+        raise InputError(f"mesh.shape must be one of {SHAPES}, got {mesh['shape']!r}")
+    if mesh["element"] not in ELEMENTS:
+        raise InputError(f"mesh.element must be one of {ELEMENTS}, got {mesh['element']!r}")
+    if mesh["order"] not in (1, 2):
+        raise InputError(f"mesh.order must be 1 or 2, got {mesh['order']!r}")
+    dim = 3 if sc["kind"] == "3d" else 2
+    if mesh["shape"] != "file":
+        if len(mesh["size"]) != dim or not all(_is_number(x) and x > 0 for x in mesh["size"]):
+            raise InputError(f"mesh.size must be {dim} positive numbers for a {sc['kind']} scene, got {mesh['size']!r}")
+        if len(mesh["cells"]) != dim or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 1
+                                                 for n in mesh["cells"]):
+            raise InputError(f"mesh.cells must be {dim} positive integers, got {mesh['cells']!r}")
+    elif not mesh["file"]:
+        raise InputError('mesh.shape = "file" needs mesh.file')
+    want_elem = ("hex", "tet") if dim == 3 else ("quad", "tri")
+    if mesh["element"] not in want_elem:
+        raise InputError(f"mesh.element = {mesh['element']!r} does not fit a {sc['kind']} scene (use {want_elem})")
+    if any(p in phys for p in ("diffusion", "heat")) and mesh["element"] in ("tet", "tri"):
+        raise InputError("transport (diffusion, heat) needs a quad or hex mesh: FiPy does not converge on tri/tet")
+    if not 0 <= mesh["distort"] < 0.5:
+        raise InputError(f"mesh.distort must be in [0, 0.5), got {mesh['distort']!r}")
+    st = doc["initial"]["stretch"]
+    if st != "free":
+        ls = [st] * 3 if _is_number(st) else st
+        if min(ls) <= 0 or ls[0] * ls[1] * ls[2] <= 1.0:
+            raise InputError(f"initial.stretch = {st!r} gives J = l1 l2 l3 <= 1: the dry network is J = 1")
+    for key in ("end", "dt0", "dt_min", "dt_max", "tol", "equilibrium_tol"):
+        _positive(doc, "time", key)
+    if time["growth"] < 1.0:
+        raise InputError(f"time.growth must be >= 1, got {time['growth']}")
+    if time["iterations"] < 1:
+        raise InputError(f"time.iterations must be >= 1, got {time['iterations']}")
+    if not time["dt_min"] <= time["dt0"] <= time["dt_max"]:
+        raise InputError("time steps must satisfy dt_min <= dt0 <= dt_max")
+    if doc["solver"]["transport"] not in ("lu", "pcg", "gmres"):
+        raise InputError(f"solver.transport must be lu, pcg or gmres, got {doc['solver']['transport']!r}")
+    if doc["output"]["every"] < 1 or doc["output"]["checkpoint_every"] < 0:
+        raise InputError("output.every must be >= 1 and output.checkpoint_every >= 0")
+    for name, bc in doc["bc"].items():
+        _check_bc(name, bc)
+    for name, pt in doc["output"]["probes"].items():
+        if not (isinstance(pt, list) and len(pt) == dim and all(_is_number(x) for x in pt)):
+            raise InputError(f"output.probes.{name} must be {dim} numbers (mesh coordinates), got {pt!r}")
+    if not all(isinstance(f, str) for f in doc["bath"]["faces"]):
+        raise InputError("bath.faces must be a list of boundary names")
+    transient = "diffusion" in phys or "heat" in phys
+    if transient and not doc["bath"]["faces"]:
+        raise InputError("a transient scene needs bath.faces: with no face in contact with the bath nothing happens")
+    if phys == ["mechanics"] and not (doc["load"]["T"] or doc["load"]["mu"]):
+        raise InputError("a static scene needs load.T (or load.mu): the path to follow")
+    if doc["load"]["T"] and doc["load"]["mu"]:
+        raise InputError("give load.T or load.mu, not both")
+
+
+BC_WORDS = ("fixed", "symmetry", "roller", "free")
+
+
+def _check_bc(name, bc):
+    if isinstance(bc, str):
+        if bc not in BC_WORDS:
+            raise InputError(f"bc.{name} must be one of {BC_WORDS} or {{stretch = lam, axis = k}}, got {bc!r}")
+        return
+    if isinstance(bc, dict) and set(bc) == {"stretch", "axis"} and _is_number(bc["stretch"]) \
+            and bc["stretch"] > 0 and bc["axis"] in (0, 1, 2):
+        return
+    raise InputError(f"bc.{name} must be one of {BC_WORDS} or {{stretch = lam > 0, axis = 0|1|2}}, got {bc!r}")
+
+
+def resolve(doc: dict | None = None, overrides: list[str] | tuple = ()) -> dict:
+    """Layer ``doc`` and ``overrides`` over the defaults; validate; return the resolved scene."""
+    resolved = defaults()
+    doc = doc or {}
+    _merge(resolved, doc)
+    user_material = set(doc.get("material", {}))
+    for text in overrides:
+        path, value = parse_override(text)
+        _set_path(resolved, path, value)
+        if path[0] == "material" and len(path) == 2:
+            user_material.add(path[1])
+    gel = resolved["material"]["gel"]
+    if gel:
+        if gel not in PRESETS:
+            raise InputError(f"material.gel must be one of {sorted(PRESETS)} or empty, got {gel!r}")
+        for k, v in PRESETS[gel].items():
+            if k not in user_material:
+                resolved["material"][k] = v
+    _check_types(resolved)
+    _check_values(resolved)
+    return resolved
+
+
+def load_scene(path, overrides: list[str] | tuple = ()) -> dict:
+    """Read, layer and validate the scene file at ``path``."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputError(f"scene file not found: {path}") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read scene file {path}: {exc.__class__.__name__}") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML: {exc}") from None
+    resolved = resolve(doc, overrides)
+    if resolved["mesh"]["file"] and not Path(resolved["mesh"]["file"]).is_absolute():
+        resolved["mesh"]["file"] = str((path.parent / resolved["mesh"]["file"]).resolve())
+    return resolved
+
+
+def gel_of(scene: dict) -> Gel:
+    """The :class:`Gel` of a resolved scene."""
+    m = scene["material"]
+    return Gel(Nv=m["Nv"], D=m["D"], A0=m["A0"], B0=m["B0"], A1=m["A1"], B1=m["B1"])
