@@ -27,7 +27,10 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
     "initial": {
         "T": (303.0, "temperature (K) of the state the mesh is drawn in"),
         "mu": (0.0, "chemical potential (kT) of that state"),
-        "stretch": ("free", '"free" (free-swelling equilibrium at initial T, mu), a number, or [l1, l2, l3]'),
+        "stretch": ("free", '"free" (free-swelling equilibrium at initial T, mu), "uniaxial" or "layer" '
+                    '(the analytic constrained state with initial.lam0 along / across the last mesh axis), '
+                    'a number, or [l1, l2, l3]'),
+        "lam0": (1.0, 'the held stretch of initial.stretch = "uniaxial" or "layer"'),
     },
     "bath": {
         "T": (303.0, "bath temperature (K) after t = 0"),

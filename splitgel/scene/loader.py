@@ -124,9 +124,9 @@ def _check_types(doc: dict) -> None:
                 ok = isinstance(v, dict)
                 want = "a table"
             elif where == "initial.stretch":
-                ok = v == "free" or _is_number(v) or (
+                ok = v in ("free", "uniaxial", "layer") or _is_number(v) or (
                     isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v))
-                want = '"free", a number or [l1, l2, l3]'
+                want = '"free", "uniaxial", "layer", a number or [l1, l2, l3]'
             else:
                 ok = isinstance(v, str)
                 want = "a string"
@@ -185,7 +185,8 @@ def _check_values(doc: dict) -> None:
     if not 0 <= mesh["distort"] < 0.5:
         raise InputError(f"mesh.distort must be in [0, 0.5), got {mesh['distort']!r}")
     st = doc["initial"]["stretch"]
-    if st != "free":
+    _positive(doc, "initial", "lam0")
+    if not isinstance(st, str):
         ls = [st] * 3 if _is_number(st) else st
         if min(ls) <= 0 or ls[0] * ls[1] * ls[2] <= 1.0:
             raise InputError(f"initial.stretch = {st!r} gives J = l1 l2 l3 <= 1: the dry network is J = 1")
@@ -244,7 +245,7 @@ def resolve(doc: dict | None = None, overrides: list[str] | tuple = ()) -> dict:
             user_material.add(path[1])
     gel = resolved["material"]["gel"]
     if gel:
-        if gel not in PRESETS:
+        if not isinstance(gel, str) or gel not in PRESETS:
             raise InputError(f"material.gel must be one of {sorted(PRESETS)} or empty, got {gel!r}")
         for k, v in PRESETS[gel].items():
             if k not in user_material:

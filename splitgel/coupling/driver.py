@@ -1,0 +1,284 @@
+"""The operator-split integrator: a generator of (t, state).
+
+One time step ``n -> n+1`` of size ``dt`` (tbar):
+
+1. heat (if built): ``T^{n+1}`` from implicit Euler with the gel's current J;
+2. solvent (if built): fixed-stress iterations ``k = 0, 1, ...``
+   (Kim, Tchelepi & Juanes 2011; MODEL.md section 6)::
+
+       (c/J0) (mu^{k+1} - mu^k)/dt + (J'^k - J'^n)/dt = Div0(M^k Grad0 mu^{k+1})
+       u^{k+1} = mechanics(mu^{k+1}, T^{n+1})
+
+   with ``c = dJ/dmu`` at fixed (Ibar, sigma_m) as the stabiliser and ``J'^k`` the
+   mechanics' actual J'.  The iteration stops when ``max|mu^{k+1} - mu^k| < tol``;
+   at that point the discrete mass balance holds with the actual J, so solvent is
+   conserved to the tolerance.  ``iterations = 1`` is one-pass staggering;
+3. heat without solvent (method 2, ``mu = 0``): mechanics at ``T^{n+1}``,
+   iterated with the heat solve (its coefficients depend on J) to ``tol``.
+
+Steps start at ``dt0`` (the bath jumps at t = 0+), grow by ``growth`` after easy
+steps, and are halved and retried after a failed one (Newton failure, no
+fixed-stress convergence, non-finite fields); below ``dt_min`` the run stops with
+:class:`~splitgel.errors.NumericalFailure` saying where and why.  The generator
+holds no output code: callers write history, fields, checkpoints and progress.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..errors import NumericalFailure
+from ..material import law
+from ..material.params import Gel
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """Time-step and iteration settings (times in tbar)."""
+
+    t_end: float = 1.0
+    dt0: float = 1e-6
+    dt_min: float = 1e-12
+    dt_max: float = 0.05
+    growth: float = 1.5
+    iterations: int = 30
+    tol: float = 1e-8
+    stop_tol: float = 0.0
+    easy_iterations: int = 4
+
+
+@dataclass
+class CoupledState:
+    """Everything needed to continue the integration (and to checkpoint it)."""
+
+    t: float
+    dt: float
+    step: int
+    u: np.ndarray
+    mu: np.ndarray
+    T: np.ndarray
+    fields: dict
+    content0: float = 0.0
+    content: float = 0.0
+    inflow_integral: float = 0.0
+    stats: dict = field(default_factory=dict)
+    totals: dict = field(default_factory=lambda: {"cutbacks": 0, "fs_iterations": 0, "newton_iterations": 0,
+                                                  "transport": 0.0, "mechanics assembly": 0.0,
+                                                  "mechanics solve": 0.0, "dt_min_used": np.inf,
+                                                  "dt_max_used": 0.0})
+
+    @property
+    def mass_error(self) -> float:
+        """|content change - integrated inflow| / max(|content change|, tiny)."""
+        change = self.content - self.content0
+        return abs(change - self.inflow_integral) / max(abs(change), 1e-300)
+
+    def arrays(self) -> dict:
+        return {"u": self.u, "mu": self.mu, "T": self.T}
+
+    def scalars(self) -> dict:
+        return {"t": self.t, "dt": self.dt, "step": self.step, "content0": self.content0,
+                "content": self.content, "inflow_integral": self.inflow_integral,
+                "totals": self.totals}
+
+
+class StepFailed(Exception):
+    """A step that must be retried with a smaller dt."""
+
+    def __init__(self, why: str, where: dict | None = None):
+        super().__init__(why)
+        self.where = where or {}
+
+
+def _finite(fields: dict) -> bool:
+    return all(np.all(np.isfinite(v)) for v in fields.values())
+
+
+class OperatorSplit:
+    """Drives mechanics and transport through :mod:`splitgel.coupling.ports`.
+
+    Parameters
+    ----------
+    mechanics : MechanicsPort
+        The mechanics (or :class:`~splitgel.coupling.ports.FrozenMechanics`).
+    gel : Gel
+    J0 : float
+        det F0 of the mesh state.
+    solvent : SolventPort or None
+        Built for diffusion scenes (method 1, and both at once).
+    heat : HeatPort or None
+        Built for heat scenes (method 2, and both at once).
+    control : StepControl
+    mu_bath, T_bath, mu_init, T_init : float
+        For the stop criterion (relative deviation of the transport fields).
+    """
+
+    def __init__(self, mechanics, gel: Gel, J0: float, solvent=None, heat=None,
+                 control: StepControl = StepControl(), mu_bath=0.0, T_bath=None, mu_init=0.0, T_init=None):
+        self.mech, self.gel, self.J0 = mechanics, gel, J0
+        self.solvent, self.heat, self.control = solvent, heat, control
+        self.mu_bath, self.T_bath, self.mu_init, self.T_init = mu_bath, T_bath, mu_init, T_init
+
+    # -- the generator -------------------------------------------------------
+    def initial_state(self, u0, mu0, T0) -> CoupledState:
+        """Equilibrate the mechanics at (mu0, T0) and wrap it as the t = 0 state."""
+        res = self.mech.solve(mu0, T0, u0)
+        if not res.converged:
+            raise NumericalFailure(f"initial mechanics solve failed: {res.message}", {"t": 0.0})
+        fields = self.mech.cell_fields(res.u, mu0, T0)
+        content = self.solvent.content(fields["Jp"]) if self.solvent else 0.0
+        return CoupledState(t=0.0, dt=self.control.dt0, step=0, u=res.u, mu=np.asarray(mu0, float),
+                            T=np.asarray(T0, float), fields=fields, content0=content, content=content)
+
+    def run(self, state: CoupledState):
+        """Yield ``(t, state)`` for the given state and after every accepted step."""
+        c = self.control
+        yield state.t, state
+        while state.t < c.t_end * (1 - 1e-12):
+            if c.stop_tol > 0 and self.at_equilibrium(state):
+                log.info("equilibrium reached at tbar = %.6g", state.t)
+                break
+            dt = min(state.dt, c.dt_max, c.t_end - state.t)
+            while True:
+                try:
+                    new, stats = self.step(state, dt)
+                    break
+                except StepFailed as fail:
+                    state.totals["cutbacks"] += 1
+                    log.debug("step at t=%.6g dt=%.3g failed: %s; halving", state.t, dt, fail)
+                    dt *= 0.5
+                    if dt < c.dt_min:
+                        where = {"t": state.t, "dt": dt, **fail.where}
+                        raise NumericalFailure(
+                            f"time step fell below dt_min = {c.dt_min:g} at tbar = {state.t:.6g}: {fail} "
+                            f"({', '.join(f'{k}={v}' for k, v in fail.where.items())})", where) from None
+            easy = stats["fs_iterations"] <= c.easy_iterations and stats["newton_iterations"] <= 6 * max(
+                1, stats["fs_iterations"])
+            new.dt = min(dt * c.growth, c.dt_max) if easy else dt
+            new.stats = {**stats, "dt": dt}
+            for k in ("fs_iterations", "newton_iterations"):
+                new.totals[k] += stats[k]
+            new.totals["dt_min_used"] = min(new.totals["dt_min_used"], dt)
+            new.totals["dt_max_used"] = max(new.totals["dt_max_used"], dt)
+            state = new
+            yield state.t, state
+
+    def at_equilibrium(self, state: CoupledState) -> bool:
+        tol = self.control.stop_tol
+        ok = True
+        if self.solvent is not None:
+            jump = max(abs(self.mu_bath - self.mu_init), 1e-300)
+            ok &= float(np.max(np.abs(state.mu - self.mu_bath))) < tol * jump
+        if self.heat is not None and self.T_bath is not None:
+            jump = max(abs(self.T_bath - self.T_init), 1e-300)
+            ok &= float(np.max(np.abs(state.T - self.T_bath))) < tol * jump
+        return ok
+
+    # -- one step ------------------------------------------------------------
+    def step(self, state: CoupledState, dt: float):
+        totals = dict(state.totals)
+        stats = {"fs_iterations": 0, "newton_iterations": 0}
+        fields_n = state.fields
+        T_new = state.T
+        t0 = time.perf_counter()
+        if self.heat is not None:
+            T_new, _ = self.heat.solve(dt, state.T, fields_n["J"], fields_n["Jp"], fields_n["Cinv_p"])
+            self._check_finite({"T": T_new}, state, dt)
+        totals["transport"] += time.perf_counter() - t0
+
+        if self.solvent is not None:
+            u, mu, fields = self._fixed_stress(state, dt, T_new, totals, stats)
+        else:
+            u, mu, fields, T_new = self._heat_driven(state, dt, T_new, totals, stats)
+
+        content = state.content
+        inflow_integral = state.inflow_integral
+        if self.solvent is not None:
+            content = self.solvent.content(fields["Jp"])
+            inflow_integral += dt * self.solvent.inflow(mu, fields["J"], fields["Jp"], fields["Cinv_p"])
+        new = replace(state, t=state.t + dt, step=state.step + 1, u=u, mu=mu, T=T_new, fields=fields,
+                      content=content, inflow_integral=inflow_integral, totals=totals)
+        return new, stats
+
+    def _mechanics(self, mu, T, u0, totals, stats, state, dt):
+        res = self.mech.solve(mu, T, u0)
+        totals["mechanics assembly"] += getattr(res, "t_assembly", 0.0)
+        totals["mechanics solve"] += getattr(res, "t_solve", 0.0)
+        stats["newton_iterations"] += res.iterations
+        if not res.converged:
+            raise StepFailed(f"mechanics did not converge ({res.message})", getattr(res, "where", {}) or {})
+        fields = self.mech.cell_fields(res.u, mu, T)
+        self._check_finite(fields, state, dt)
+        return res.u, fields
+
+    def _check_finite(self, fields, state, dt):
+        for name, v in fields.items():
+            bad = ~np.isfinite(np.asarray(v))
+            if np.any(bad):
+                cell = int(np.argwhere(bad.reshape(-1, bad.shape[-1]).any(axis=0))[0][0]) if bad.ndim else 0
+                raise StepFailed(f"non-finite {name}", {"cell": cell, "quantity": name})
+        J = fields.get("J")
+        if J is not None and np.any(J <= 1.0):
+            cell = int(np.argmin(J))
+            raise StepFailed("J <= 1 (drier than the dry network)", {"cell": cell, "quantity": "J",
+                                                                     "value": float(J[cell])})
+
+    def _fixed_stress(self, state, dt, T_new, totals, stats):
+        c = self.control
+        fields_n = state.fields
+        mu_k, u_k, fields_k = state.mu, state.u, fields_n
+        extra = None
+        if self.heat is not None:
+            # the temperature change drives J at fixed (mu, Ibar, sigma_m): MODEL.md section 7b
+            dJdT = law.dJ_dT(fields_n["J"], fields_n["Ibar"], state.T, self.gel)
+            extra = dJdT * (T_new - state.T) / (dt * self.J0)
+        for k in range(c.iterations):
+            cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
+            # inside the spinodal the local capacity is negative; the stabiliser must stay positive
+            cap = np.where(cap > 0, cap, np.abs(cap))
+            t0 = time.perf_counter()
+            mu_new, _ = self.solvent.solve(dt, mu_k, fields_k["Jp"], fields_n["Jp"], fields_k["J"],
+                                           fields_k["Cinv_p"], cap, extra if k == 0 else None)
+            totals["transport"] += time.perf_counter() - t0
+            self._check_finite({"mu": mu_new}, state, dt)
+            u_new, fields_new = self._mechanics(mu_new, T_new, u_k, totals, stats, state, dt)
+            stats["fs_iterations"] = k + 1
+            # coupled mass residual: the mechanics' actual change of J' against the change the
+            # transport solve assumed through the capacity; zero at the fixed point
+            resid = np.abs(fields_new["Jp"] - fields_k["Jp"] - cap / self.J0 * (mu_new - mu_k))
+            if extra is not None and k == 0:
+                resid = np.abs(resid - extra * dt)
+            r = float(np.max(resid))
+            mu_k, u_k, fields_k = mu_new, u_new, fields_new
+            if c.iterations == 1 or r < c.tol:
+                stats["mass_residual"] = r
+                return u_k, mu_k, fields_k
+        raise StepFailed(f"fixed-stress iterations did not converge in {c.iterations} "
+                         f"(coupled mass residual {r:.3g} > tol {c.tol:g})",
+                         {"quantity": "mass residual", "cell": int(np.argmax(resid))})
+
+    def _heat_driven(self, state, dt, T_new, totals, stats):
+        c = self.control
+        mu = state.mu
+        u, fields = state.u, state.fields
+        for k in range(c.iterations):
+            u, fields = self._mechanics(mu, T_new, u, totals, stats, state, dt)
+            stats["fs_iterations"] = k + 1
+            if self.heat is None or c.iterations == 1 or getattr(self.mech, "frozen", False):
+                return u, mu, fields, T_new
+            t0 = time.perf_counter()
+            T_next, _ = self.heat.solve(dt, state.T, fields["J"], fields["Jp"], fields["Cinv_p"])
+            totals["transport"] += time.perf_counter() - t0
+            change = float(np.max(np.abs(T_next - T_new)))
+            if change < c.tol * max(1.0, abs(self.T_bath or 1.0)):
+                # the mechanics already stands at a temperature within tol of the heat solve's
+                return u, mu, fields, T_new
+            T_new = T_next
+        raise StepFailed(f"heat-mechanics iterations did not converge in {c.iterations} "
+                         f"(last change of T {change:.3g} K)", {"quantity": "T"})

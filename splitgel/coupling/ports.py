@@ -1,0 +1,65 @@
+"""The small interface through which the coupling drives mechanics and transport.
+
+The driver sees only these three protocols.  Mechanics (scikit-fem) and transport
+(FiPy) implement them in their own packages; neither knows the other.  All fields
+are numpy arrays over cells (= elements), shape ``(ncells,)`` or, for the
+pulled-back metric, ``(dim, dim, ncells)``.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+
+class MechanicsPort(Protocol):
+    """Quasi-static equilibrium at given cell fields mu and T."""
+
+    def solve(self, mu: np.ndarray, T: np.ndarray, u0: np.ndarray):
+        """Return an object with ``u``, ``converged``, ``iterations``, ``message``,
+        ``t_assembly`` and ``t_solve`` (seconds)."""
+
+    def cell_fields(self, u: np.ndarray, mu: np.ndarray, T: np.ndarray) -> dict:
+        """``J, Jp, Ibar, sigma_m`` (ncells,) and ``Cinv_p`` (dim, dim, ncells)."""
+
+
+class SolventPort(Protocol):
+    """Fixed-stress solve of the solvent mass balance for mu (time in tbar)."""
+
+    def solve(self, dt: float, mu_iter: np.ndarray, Jp_iter: np.ndarray, Jp_old: np.ndarray,
+              J: np.ndarray, Cinv_p: np.ndarray, cap: np.ndarray, extra_rate: np.ndarray | None):
+        """mu of the next iterate (and an info object)."""
+
+    def content(self, Jp: np.ndarray) -> float:
+        """Solvent content: sum over cells of mesh volume times J'."""
+
+    def inflow(self, mu: np.ndarray, J: np.ndarray, Jp: np.ndarray, Cinv_p: np.ndarray) -> float:
+        """Net inflow rate through the bath faces (content per tbar)."""
+
+
+class HeatPort(Protocol):
+    """Implicit Euler heat step (time in tbar)."""
+
+    def solve(self, dt: float, T_old: np.ndarray, J: np.ndarray, Jp: np.ndarray, Cinv_p: np.ndarray):
+        """T at the end of the step (and an info object)."""
+
+
+class FrozenMechanics:
+    """Stand-in for a scene without mechanics: the gel stays in its mesh state."""
+
+    frozen = True
+
+    def __init__(self, ncells: int, dim: int, J0: float, Ibar0: float):
+        self.ncells, self.dim, self.J0, self.Ibar0 = ncells, dim, J0, Ibar0
+
+    def solve(self, mu, T, u0):
+        from types import SimpleNamespace
+
+        return SimpleNamespace(u=u0, converged=True, iterations=0, message="", t_assembly=0.0, t_solve=0.0)
+
+    def cell_fields(self, u, mu, T):
+        n = self.ncells
+        return {"J": np.full(n, self.J0), "Jp": np.ones(n), "Ibar": np.full(n, self.Ibar0),
+                "sigma_m": np.zeros(n), "Cinv_p": np.broadcast_to(np.eye(self.dim)[:, :, None],
+                                                                   (self.dim, self.dim, n)).copy()}

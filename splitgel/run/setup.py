@@ -1,0 +1,125 @@
+"""From a resolved scene to the objects a run needs: mesh, initial state, probes.
+
+Shared by every runner so that a scene means the same thing whatever its physics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..material import law
+from ..material.params import Gel
+
+
+def build_mesh(scene: dict):
+    """The scene's scikit-fem mesh with named boundaries (the one mesh of the run)."""
+    from .. import mesh as meshes
+
+    m, kind = scene["mesh"], scene["scene"]["kind"]
+    elem = m["element"]
+    if m["shape"] == "file":
+        mesh = meshes.load(m["file"])
+    elif m["shape"] == "box":
+        mesh = meshes.box(m["size"], m["cells"], kind=elem)
+    elif m["shape"] == "layer":
+        width = m["size"][:-1]
+        mesh = meshes.layer(width[0] if len(width) == 1 else width, m["size"][-1], m["cells"], kind=elem)
+    elif m["shape"] == "disk":
+        if kind != "axisymmetric":
+            raise InputError('mesh.shape = "disk" is the r-z section of an axisymmetric scene')
+        mesh = meshes.axisym_disk(m["size"][0], m["size"][1], m["cells"], kind=elem)
+    else:  # pragma: no cover - the loader rejects other shapes
+        raise InputError(f"unknown mesh.shape {m['shape']!r}")
+    if m["distort"] > 0:
+        mesh = meshes.distort(mesh, m["distort"], seed=0)
+    dim = mesh.p.shape[0]
+    if dim != (3 if kind == "3d" else 2):
+        raise InputError(f"the mesh is {dim}-D but scene.kind = {kind!r}")
+    for name in list(scene["bc"]) + list(scene["bath"]["faces"]):
+        if name not in (mesh.boundaries or {}):
+            known = ", ".join(sorted(mesh.boundaries or {}))
+            raise InputError(f"boundary {name!r} is not on the mesh (it has: {known})")
+    return mesh
+
+
+def initial_stretches(scene: dict, gel: Gel) -> tuple[float, float, float]:
+    """``(l1, l2, l3)`` of the mesh state ``F0 = diag(l1, l2, l3)`` (from the dry network)."""
+    from ..equilibrium import free_swelling, layer, uniaxial
+
+    ini = scene["initial"]
+    st, T, mu = ini["stretch"], ini["T"], ini["mu"]
+    if isinstance(st, list):
+        return tuple(float(x) for x in st)
+    if not isinstance(st, str):
+        return (float(st),) * 3
+    thick = 2 if scene["scene"]["kind"] == "3d" else 1
+    eq = {"free": lambda: free_swelling(gel, mu), "uniaxial": lambda: uniaxial(gel, ini["lam0"], mu),
+          "layer": lambda: layer(gel, ini["lam0"], mu)}[st]()
+    states = [s for s in eq.states_at(T) if s.stable]
+    if len(states) != 1:
+        raise InputError(f"initial.stretch = {st!r}: {len(states)} stable states at initial.T = {T} K "
+                         "(inside the transition window); give the stretches explicitly")
+    s = states[0]
+    if st == "free":
+        return (s.stretch,) * 3
+    ls = [0.0, 0.0, 0.0]
+    for k in range(3):
+        if st == "uniaxial":
+            ls[k] = ini["lam0"] if k == thick else s.extra["lateral_stretch"]
+        else:
+            ls[k] = s.extra["thickness_stretch"] if k == thick else ini["lam0"]
+    if scene["scene"]["kind"] != "3d":
+        # out-of-plane (axis 2) of a 2-D scene: the in-plane lateral value
+        ls[2] = ls[0]
+    return tuple(ls)
+
+
+def bath_jump_mu(F0: tuple, T1: float, gel: Gel) -> float:
+    """Chemical potential of the unchanged mesh state at temperature ``T1``.
+
+    The value that keeps the x direction of ``F0`` stress-free at ``T1``:
+    ``mu = m1(J0, T1) + Nv (l1^2 - 1)/J0``.  For an isotropic ``F0`` this is the
+    free-swelling relation (Eq. 54): for the cube 303 K -> 283 K, -0.0160537.
+    """
+    l1 = F0[0]
+    J0 = F0[0] * F0[1] * F0[2]
+    return float(law.m1(J0, T1, gel) + gel.Nv * (l1**2 - 1.0) / J0)
+
+
+def mechanics_bcs(scene: dict) -> dict:
+    """Scene ``bc`` table -> the mechanics' boundary-condition spec."""
+    out = {}
+    for name, bc in scene["bc"].items():
+        if isinstance(bc, str):
+            out[name] = "symmetry" if bc == "roller" else bc
+        else:
+            out[name] = ("stretch", int(bc["axis"]), float(bc["stretch"]))
+    return out
+
+
+def probe_points(scene: dict, mesh) -> dict:
+    """Named probe points (mesh coordinates), checked to lie in the body."""
+    pts = {}
+    lo, hi = mesh.p.min(axis=1), mesh.p.max(axis=1)
+    tol = 1e-9 * max(1.0, float(np.max(hi - lo)))
+    for name, x in scene["output"]["probes"].items():
+        x = np.asarray(x, dtype=float)
+        if np.any(x < lo - tol) or np.any(x > hi + tol):
+            raise InputError(f"probe {name} at {x.tolist()} is outside the body (bounding box {lo.tolist()} "
+                             f"to {hi.tolist()})")
+        pts[name] = x
+    return pts
+
+
+def containing_elements(mesh, points: dict) -> dict:
+    """Element index holding each probe point (nearest centroid where the finder misses)."""
+    finder = mesh.element_finder()
+    cent = mesh.p[:, mesh.t].mean(axis=1)
+    out = {}
+    for name, x in points.items():
+        try:
+            out[name] = int(finder(*x[:, None])[0])
+        except ValueError:
+            out[name] = int(np.argmin(np.sum((cent - x[:, None]) ** 2, axis=0)))
+    return out
