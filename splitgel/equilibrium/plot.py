@@ -66,14 +66,16 @@ def draw(ax, eq, T_lo, T_hi, y="J", label=None, color=None, scale=None, points=6
     return folds
 
 
-def new_figure(figsize=(6.0, 4.5)):
-    """A figure with an Agg canvas and one axes."""
+def new_figure(figsize=(6.0, 4.5), ncols=1):
+    """A figure with an Agg canvas and ``ncols`` axes side by side (one axes if 1)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=figsize)
     FigureCanvasAgg(fig)
-    return fig, fig.add_subplot(1, 1, 1)
+    if ncols == 1:
+        return fig, fig.add_subplot(1, 1, 1)
+    return fig, fig.subplots(1, ncols)
 
 
 def save(fig, path) -> Path:
