@@ -2,7 +2,8 @@
 
 Prints a table (or one JSON object with ``--json``) of every equilibrium state at
 ``--T`` or at ``--points`` temperatures in ``--T-range``, with stability and the
-turning points; ``--out DIR`` also writes ``equilibrium.csv`` and ``equilibrium.png``.
+turning points (those in the range; with ``--T``, those in the chi fit range
+273.15-373.15 K, since the formula's fold near 148 K is an extrapolation); ``--out DIR`` also writes ``equilibrium.csv`` and ``equilibrium.png``.
 """
 
 from __future__ import annotations
@@ -15,9 +16,6 @@ from pathlib import Path
 from ..errors import InputError
 
 log = logging.getLogger(__name__)
-
-#: Turning points reported with a single --T: those inside the chi fit range.
-_FOLD_WINDOW_DOC = "the chi fit range"
 
 
 def add_parser(sub):

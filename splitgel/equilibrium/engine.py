@@ -334,7 +334,8 @@ class HomogeneousEquilibrium:
         Returns
         -------
         list of State
-            Usually one, three inside the transition window.
+            Usually one, three inside the transition window.  Only states with
+            ``1e-12 < J - 1 < 1e8`` are found.
         """
         T = check_temperature(T)
         return self._make_curve(*self._arrays([T]), []).states
@@ -368,7 +369,12 @@ class HomogeneousEquilibrium:
         return self._make_curve(*self._arrays(Ts), tps)
 
     def turning_points(self) -> list[TurningPoint]:
-        """Folds of the curve at positive finite T, by increasing J."""
+        """Folds of the curve at positive finite T, by increasing J.
+
+        All folds of the formula are returned, including any outside the chi fit
+        range (for PNIPAM, one near J = 1.046, T = 148 K); filter by T as needed.
+        Located by brentq on ``g = a' b + (mu - a) b'`` in ``ln(J - 1)`` to ~1e-15.
+        """
         out = []
         for u in self._tp_u:
             T = float(self._T_of_u(u))
