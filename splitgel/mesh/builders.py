@@ -1,0 +1,132 @@
+"""Structured builders: boxes, layers on a substrate, axisymmetric disk sections."""
+
+from __future__ import annotations
+
+import numpy as np
+import skfem
+
+from ..errors import InputError
+
+_KINDS_3D = {"hex": skfem.MeshHex, "tet": skfem.MeshTet}
+_KINDS_2D = {"quad": skfem.MeshQuad, "tri": skfem.MeshTri}
+_AXES = "xyz"
+
+
+def _check_cells(cells, ndim):
+    cells = np.atleast_1d(np.asarray(cells))
+    if cells.size == 1:
+        cells = np.repeat(cells, ndim)
+    if cells.size != ndim or np.any(cells < 1) or np.any(cells != np.round(cells)):
+        raise InputError(f"cells must be {ndim} positive integers, got {cells.tolist()}")
+    return [int(c) for c in cells]
+
+
+def _check_lengths(lengths):
+    lengths = [float(v) for v in np.atleast_1d(lengths)]
+    if len(lengths) not in (2, 3):
+        raise InputError(f"a box needs 2 or 3 lengths, got {len(lengths)}")
+    if not all(np.isfinite(v) and v > 0 for v in lengths):
+        raise InputError(f"box lengths must be positive, got {lengths}")
+    return lengths
+
+
+def _grid(lengths, cells, kind, default):
+    ndim = len(lengths)
+    table = _KINDS_3D if ndim == 3 else _KINDS_2D
+    kind = kind or default
+    if kind not in table:
+        raise InputError(f"mesh kind {kind!r} is not a {ndim}-D kind; use one of {sorted(table)}")
+    cells = _check_cells(cells, ndim)
+    axes = [np.linspace(0.0, L, n + 1) for L, n in zip(lengths, cells)]
+    return table[kind].init_tensor(*axes)
+
+
+def _plane_tags(mesh, lengths, names):
+    """Facets on the planes x_k = 0 and x_k = L_k, under the given names.
+
+    Matching is on facet midpoints with a tolerance relative to the length, so
+    the tags survive round-off in the coordinates.
+    """
+    tags = {}
+    for k, L in enumerate(lengths):
+        tol = 1e-9 * L
+        lo, hi = names[k]
+        tags[lo] = mesh.facets_satisfying(lambda x, k=k: np.abs(x[k]) < tol, boundaries_only=True)
+        tags[hi] = mesh.facets_satisfying(lambda x, k=k, L=L: np.abs(x[k] - L) < tol,
+                                          boundaries_only=True)
+    return mesh.with_boundaries(tags)
+
+
+def box(lengths, cells, kind=None):
+    """A box ``[0, L1] x [0, L2] (x [0, L3])`` of structured cells.
+
+    Parameters
+    ----------
+    lengths : sequence of 2 or 3 floats
+        Edge lengths in the mesh (initial, pre-swollen) state; 2 gives a 2-D mesh.
+    cells : int or sequence of int
+        Cells per direction (tets/tris split each hex/quad).
+    kind : {"hex", "tet"} in 3-D, {"quad", "tri"} in 2-D; default hex / quad.
+
+    Returns
+    -------
+    skfem.Mesh
+        With boundaries ``xmin, xmax, ymin, ymax`` (and ``zmin, zmax`` in 3-D).
+    """
+    lengths = _check_lengths(lengths)
+    mesh = _grid(lengths, cells, kind, "hex" if len(lengths) == 3 else "quad")
+    names = [(f"{a}min", f"{a}max") for a in _AXES[: len(lengths)]]
+    return _plane_tags(mesh, lengths, names)
+
+
+def layer(width, thickness, cells, kind=None):
+    """A layer of gel on a substrate: thickness along the last axis.
+
+    Parameters
+    ----------
+    width : float or (float, float)
+        In-plane extent: a float gives a 2-D section (x across, y through the
+        thickness); a pair gives a 3-D slab (x, y in plane, z through the thickness).
+    thickness : float
+        Layer thickness in the mesh state.
+    cells : sequence of int
+        Cells per direction, the last one through the thickness.
+    kind : str, optional
+        Element shape as in :func:`box`.
+
+    Returns
+    -------
+    skfem.Mesh
+        Boundaries ``bottom`` (substrate), ``top`` (bath), ``left``, ``right`` and,
+        in 3-D, ``front`` (y = 0) and ``back`` (y = width[1]).
+    """
+    widths = [float(w) for w in np.atleast_1d(width)]
+    lengths = _check_lengths(widths + [float(thickness)])
+    mesh = _grid(lengths, cells, kind, "hex" if len(lengths) == 3 else "quad")
+    if len(lengths) == 2:
+        names = [("left", "right"), ("bottom", "top")]
+    else:
+        names = [("left", "right"), ("front", "back"), ("bottom", "top")]
+    return _plane_tags(mesh, lengths, names)
+
+
+def axisym_disk(radius, thickness, cells, kind="quad"):
+    """The r-z section of a disk for axisymmetric mechanics (x = r, y = z).
+
+    Parameters
+    ----------
+    radius, thickness : float
+        Disk radius and thickness in the mesh state.
+    cells : int or (int, int)
+        Cells along r and along z.
+    kind : {"quad", "tri"}
+
+    Returns
+    -------
+    skfem.Mesh
+        2-D mesh of ``[0, radius] x [0, thickness]`` with boundaries ``axis``
+        (r = 0), ``outer`` (r = radius), ``bottom`` (z = 0), ``top`` (z = thickness).
+    """
+    lengths = _check_lengths([radius, thickness])
+    mesh = _grid(lengths, cells, kind, "quad")
+    return _plane_tags(mesh, lengths, [("axis", "outer"), ("bottom", "top")])
