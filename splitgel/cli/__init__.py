@@ -47,6 +47,10 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else (logging.WARNING if getattr(args, "quiet", False) else logging.INFO),
         format="%(levelname)s %(name)s: %(message)s",
     )
+    if not args.verbose:
+        # scikit-fem and FiPy announce every basis they build at INFO
+        for noisy in ("skfem", "fipy"):
+            logging.getLogger(noisy).setLevel(logging.WARNING)
     try:
         return int(args._handler(args) or 0)
     except InputError as exc:

@@ -208,8 +208,8 @@ class OperatorSplit:
 
     def _mechanics(self, mu, T, u0, totals, stats, state, dt):
         res = self.mech.solve(mu, T, u0)
-        totals["mechanics assembly"] += getattr(res, "t_assembly", 0.0)
-        totals["mechanics solve"] += getattr(res, "t_solve", 0.0)
+        totals["mechanics assembly"] += getattr(res, "time_assembly", 0.0)
+        totals["mechanics solve"] += getattr(res, "time_solve", 0.0)
         stats["newton_iterations"] += res.iterations
         if not res.converged:
             raise StepFailed(f"mechanics did not converge ({res.message})", getattr(res, "where", {}) or {})

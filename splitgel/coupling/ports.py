@@ -18,7 +18,7 @@ class MechanicsPort(Protocol):
 
     def solve(self, mu: np.ndarray, T: np.ndarray, u0: np.ndarray):
         """Return an object with ``u``, ``converged``, ``iterations``, ``message``,
-        ``t_assembly`` and ``t_solve`` (seconds)."""
+        ``time_assembly`` and ``time_solve`` (seconds)."""
 
     def cell_fields(self, u: np.ndarray, mu: np.ndarray, T: np.ndarray) -> dict:
         """``J, Jp, Ibar, sigma_m`` (ncells,) and ``Cinv_p`` (dim, dim, ncells)."""
@@ -56,7 +56,7 @@ class FrozenMechanics:
     def solve(self, mu, T, u0):
         from types import SimpleNamespace
 
-        return SimpleNamespace(u=u0, converged=True, iterations=0, message="", t_assembly=0.0, t_solve=0.0)
+        return SimpleNamespace(u=u0, converged=True, iterations=0, message="", time_assembly=0.0, time_solve=0.0)
 
     def cell_fields(self, u, mu, T):
         n = self.ncells

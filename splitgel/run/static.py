@@ -1,0 +1,106 @@
+"""Static scenes: FEM equilibria along ``load.T`` (or ``load.mu``), no transport built."""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from ..errors import InputError
+from ..scene import gel_of
+from .directory import RunDirectory
+from .frames import FieldWriter
+from .setup import build_mesh, initial_stretches, mechanics_bcs, probe_points
+
+log = logging.getLogger(__name__)
+
+
+def build_mechanics(scene, mesh, gel, F0):
+    from ..mechanics import GelMechanics
+
+    sv = scene["solver"]
+    return GelMechanics(mesh, gel, F0=F0, kind=scene["scene"]["kind"], order=scene["mesh"]["order"],
+                        bcs=mechanics_bcs(scene), T_ref=scene["initial"]["T"], solver=sv["linear"],
+                        rtol=sv["newton_rtol"], maxiter=sv["newton_maxit"])
+
+
+def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
+    from ..mechanics import ContinuationStopped, sweep
+
+    if resume:
+        raise InputError("--resume applies to transient scenes; a static sweep is rerun from its start")
+    gel = gel_of(scene)
+    mesh = build_mesh(scene)
+    F0 = initial_stretches(scene, gel)
+    mech = build_mechanics(scene, mesh, gel, F0)
+    points = probe_points(scene, mesh)
+    probe_J = mech.probe_J(np.array(list(points.values()))) if points else None
+    rd = RunDirectory(out, scene)
+    writer = FieldWriter(rd, mesh, mech) if scene["output"]["xdmf"] else None
+    param = "T" if scene["load"]["T"] else "mu"
+    targets = scene["load"][param]
+    T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
+    steps, final, probes, status, message = 0, {}, {}, "ok", "done"
+    newton_its = []
+    try:
+        gen = sweep(mech, targets, param=param, mu=mu0, T=T0, start=T0 if param == "T" else mu0)
+        for value, res in gen:
+            t0 = time.perf_counter()
+            T = value if param == "T" else T0
+            mu = value if param == "mu" else mu0
+            rd.timings["mechanics assembly"] += res.time_assembly
+            rd.timings["mechanics solve"] += res.time_solve
+            newton_its.append(res.iterations)
+            fields = mech.cell_fields(res.u, mu, T)
+            row = {"t_s": 0.0, "tbar": 0.0, "dt": 0.0, "T": T, "mu": mu,
+                   "volume_ratio": mech.volume_ratio(res.u), "J_mean": float(np.mean(fields["J"])),
+                   "newton_iterations": res.iterations}
+            if probe_J is not None:
+                for name, J in zip(points, probe_J(res.u)):
+                    row[f"{name}.stretch"] = float(J) ** (1 / 3)
+                    probes[name] = {"stretch": float(J) ** (1 / 3), "J": float(J)}
+            rd.history_row(row)
+            if writer:
+                writer.write(steps, res.u, fields, mu, T)
+            steps += 1
+            final = {"volume_ratio": row["volume_ratio"], "J_mean": row["J_mean"], param: value}
+            progress.update(f"{param} = {value:.6g}  ({steps}/{len(targets)})  newton {res.iterations}")
+            rd.timings["other"] += time.perf_counter() - t0
+    except ContinuationStopped as stop:
+        status = "failed"
+        message = f"continuation stopped: {stop}"
+        log.warning(message)
+    finally:
+        progress.done()
+        if writer:
+            writer.close()
+        rd.close()
+    summary = rd.write_summary(status, message, steps, final, probes,
+                               newton_iterations=newton_its, F0=list(F0))
+    _figure(rd, param)
+    return summary
+
+
+def _figure(rd, param):
+    """J_mean along the path, next to the analytic free-swelling curve when it applies."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with open(rd.path / "history.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    if not rows or not rd.scene["output"]["figures"]:
+        return
+    x = [float(r[param]) for r in rows]
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.plot(x, [float(r["J_mean"]) for r in rows], "o-", label="FEM (mean J)")
+    ax.set_xlabel("T (K)" if param == "T" else "mu (kT)")
+    ax.set_ylabel("J = V / V_dry")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(rd.path / "figures" / "path.png", dpi=110)
+    plt.close(fig)
