@@ -1,0 +1,379 @@
+"""Total-Lagrangian finite-element mechanics of a gel at given mu and T.
+
+The unknown is the displacement ``u`` from the mesh (initial, pre-swollen) state;
+``F = F' F0`` with ``F' = I + grad u`` and ``F0 = diag(l1, l2, l3)``.  The energy
+per mesh volume is ``(T / T_ref) w(F, mu, T) / J0``, so the residual is
+
+    r(v) = int (T / T_ref) (S F0^T / J0) : grad v dX
+
+and the tangent contracts ``A = dS/dF`` with ``F0`` on both material legs.  The
+factor ``T / T_ref`` makes the energy density ``(kT/nu) w`` consistent when the
+temperature varies in space (stresses of the law are in units of the local
+kT/nu); it changes nothing when T is uniform.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+import skfem
+
+from ..errors import InputError
+from ..material import law
+from ..material.params import Gel
+from .assembly import Scatter
+from .bcs import dirichlet
+from .kinematics import KINDS, deformation_gradient, gradient_operator, pairs
+from .newton import NewtonResult, newton
+from .solvers import get_solver
+
+log = logging.getLogger(__name__)
+
+_ELEMENTS = {
+    ("MeshHex1", 1): skfem.ElementHex1, ("MeshHex1", 2): skfem.ElementHex2,
+    ("MeshQuad1", 1): skfem.ElementQuad1, ("MeshQuad1", 2): skfem.ElementQuad2,
+    ("MeshTet1", 1): skfem.ElementTetP1, ("MeshTet1", 2): skfem.ElementTetP2,
+    ("MeshTri1", 1): skfem.ElementTriP1, ("MeshTri1", 2): skfem.ElementTriP2,
+}
+# Gauss rules: Q1 -> 2 points per direction, Q2 -> 3 (the default 2 x degree
+# is much slower for Q2 and buys nothing visible here, see STACK.md).
+_INTORDER = {("quad", 1): 2, ("quad", 2): 4, ("simplex", 1): 2, ("simplex", 2): 4}
+
+
+class GelMechanics:
+    """Static equilibrium of a gel mesh at prescribed (mu, T) fields.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+        MeshHex / MeshTet (kind ``"3d"``) or MeshQuad / MeshTri (2-D kinds), in
+        the initial state, with named ``boundaries``.
+    gel : Gel
+    F0 : float or sequence of 3 floats or ndarray (3, nel)
+        Diagonal of the initial stretch (from the dry state); a float is
+        isotropic; per-element arrays are accepted.
+    kind : {"3d", "plane_strain", "axisymmetric"}
+        Axisymmetric meshes use x = r, y = z; the hoop stretch is
+        ``(R + u_r) / R * l_t`` with ``l_t = F0[2]``, and integrals carry the
+        weight R (2 pi left out).  Plane strain holds ``F_33 = F0[2]``.
+    order : {1, 2}
+        Lagrange element degree on the (linear) mesh geometry.
+    bcs : dict, optional
+        Boundary name -> condition (see :mod:`splitgel.mechanics.bcs`).  For
+        ``"axisymmetric"`` a boundary named ``axis`` gets ``u_r = 0`` unless listed.
+    T_ref : float, optional
+        Temperature of the energy scale kT_ref/nu; default: the T of the first solve.
+    solver : str or callable
+        ``"superlu"`` (default), ``"superlu-colamd"``, ``"cg-ilu"``, ``"cg-amg"``
+        (needs pyamg) or ``callable(A, b) -> x``.
+    intorder : int, optional
+        Quadrature degree; default 2 for order 1 and 4 for order 2.
+    rtol : float
+        Newton residual tolerance relative to the force of a unit stress
+        (1 kT_ref/nu) on the mesh.
+    du_tol : float
+        Tolerance on the last increment, relative to the mesh size.
+    maxiter : int
+    """
+
+    def __init__(self, mesh, gel: Gel, F0=1.0, kind="3d", order=1, bcs=None, T_ref=None,
+                 solver="superlu", intorder=None, rtol=1e-10, du_tol=1e-8, maxiter=30):
+        if kind not in KINDS:
+            raise InputError(f"unknown mechanics kind {kind!r}; use one of {', '.join(KINDS)}")
+        dim = mesh.dim()
+        if (kind == "3d") != (dim == 3):
+            raise InputError(f"kind {kind!r} needs a {'3' if kind == '3d' else '2'}-D mesh, got {dim}-D")
+        key = (type(mesh).__name__, int(order))
+        if key not in _ELEMENTS:
+            raise InputError(f"no element of order {order} for {key[0]}")
+        self.mesh, self.gel, self.kind, self.order, self.dim = mesh, gel, kind, int(order), dim
+        shape = "quad" if key[0] in ("MeshHex1", "MeshQuad1") else "simplex"
+        self.intorder = int(intorder) if intorder is not None else _INTORDER[(shape, self.order)]
+        self.element = _ELEMENTS[key]()
+        self.sbasis = skfem.CellBasis(mesh, self.element, intorder=self.intorder)
+        self.nel, self.nqp = self.sbasis.dx.shape
+        self.ndofs = dim * self.sbasis.N
+        self.T_ref = None if T_ref is None else float(T_ref)
+        self.rtol, self.maxiter = float(rtol), int(maxiter)
+
+        self.f0 = self._initial_stretch(F0)
+        self.J0 = np.prod(self.f0, axis=0)  # (nel, 1)
+        self._f0q = self.f0  # (3, nel, 1), broadcasts over quadrature points
+
+        self.pairs = pairs(kind, dim)
+        self.B, self.dx = gradient_operator(self.sbasis, kind)
+        sd = self.sbasis.element_dofs.T  # (nel, nb)
+        self.gdofs = (dim * sd[:, :, None] + np.arange(dim)).reshape(self.nel, -1)
+
+        bcs = dict(bcs or {})
+        if kind == "axisymmetric" and "axis" in (mesh.boundaries or {}) and "axis" not in bcs:
+            bcs["axis"] = "symmetry"
+            log.info("axisymmetric: u_r = 0 on 'axis'")
+        self.bcs = bcs
+        self.dirichlet_dofs, self.dirichlet_values = dirichlet(mesh, self.sbasis, bcs, self.f0[:, :, 0], kind)
+        self._lift = self._homogeneous_lift(bcs)
+        self.free = np.ones(self.ndofs, bool)
+        self.free[self.dirichlet_dofs] = False
+        self.scatter = Scatter(self.gdofs, self.ndofs, self.dirichlet_dofs)
+        self.solver_name = solver if isinstance(solver, str) else getattr(solver, "__name__", "callable")
+        self.solve_linear = get_solver(solver, near_nullspace=self._rigid_modes() if solver == "cg-amg" else None)
+
+        # Unit-stress force scale: what 1 kT/nu of stress puts on the dofs.
+        self.force_scale = float(np.linalg.norm(
+            self.scatter.vector(np.einsum("eqpa,eq->ea", np.abs(self.B), self.dx))[self.free]))
+        size = float(np.ptp(mesh.p, axis=1).max())
+        self.du_tol = float(du_tol) * size
+        self._vbasis = None
+        self._centroids = mesh.p[:, mesh.t].mean(axis=1)
+        log.info("mechanics %s order %d on %d elements: %d dofs, %d constrained, intorder %d",
+                 kind, self.order, self.nel, self.ndofs, len(self.dirichlet_dofs), self.intorder)
+
+    # -- set-up helpers -------------------------------------------------------------
+    def _initial_stretch(self, F0):
+        a = np.asarray(F0, dtype=float)
+        if a.ndim == 0:
+            a = np.full(3, float(a))
+        if a.shape == (3,):
+            a = np.repeat(a[:, None], self.nel, axis=1)
+        if a.shape != (3, self.nel):
+            raise InputError(f"F0 must be a number, 3 stretches or a (3, {self.nel}) array; got shape {a.shape}")
+        if not np.all(np.isfinite(a)) or np.any(a <= 0) or np.any(np.prod(a, axis=0) <= 1.0):
+            raise InputError("F0 stretches must be positive with det F0 > 1 (the dry state is J = 1)")
+        return a[:, :, None]
+
+    def _homogeneous_lift(self, bcs):
+        u = np.zeros((self.sbasis.N, self.dim))
+        for spec in bcs.values():
+            if not isinstance(spec, str) and spec[0] == "stretch":
+                k, lam = int(spec[1]), float(spec[2])
+                u[:, k] = (lam / np.mean(self.f0[k]) - 1.0) * self.sbasis.doflocs[k]
+        return u.ravel()
+
+    def _rigid_modes(self):
+        x = self.sbasis.doflocs
+        n = x.shape[1]
+        modes = []
+        for c in range(self.dim):
+            m = np.zeros((n, self.dim))
+            m[:, c] = 1.0
+            modes.append(m.ravel())
+        rot = [(0, 1)] if self.dim == 2 else [(0, 1), (1, 2), (0, 2)]
+        for i, j in rot:
+            m = np.zeros((n, self.dim))
+            m[:, i], m[:, j] = -x[j], x[i]
+            modes.append(m.ravel())
+        return np.array(modes).T
+
+    def _fields(self, mu, T):
+        """mu, T and T/T_ref broadcastable to (nel, nqp)."""
+        out = []
+        for name, v in (("mu", mu), ("T", T)):
+            v = np.asarray(v, dtype=float)
+            if v.ndim == 1:
+                if v.shape[0] != self.nel:
+                    raise InputError(f"{name} array must have shape ({self.nel},), got {v.shape}")
+                v = v[:, None]
+            elif v.ndim != 0:
+                raise InputError(f"{name} must be a scalar or a per-element array")
+            out.append(v)
+        mu, T = out
+        if self.T_ref is None:
+            self.T_ref = float(np.mean(T))
+        return mu, T, T / self.T_ref
+
+    @property
+    def basis(self):
+        """Vector ``skfem.CellBasis`` with the same dof numbering (for output/interop)."""
+        if self._vbasis is None:
+            self._vbasis = skfem.CellBasis(self.mesh, skfem.ElementVector(self.element), intorder=self.intorder)
+        return self._vbasis
+
+    # -- kinematics -----------------------------------------------------------------
+    def kinematics(self, u):
+        """``(F, F')`` at quadrature points, each (3, 3, nel, nqp)."""
+        ue = u[self.gdofs]  # (nel, nvec)
+        Gu = np.einsum("eqpa,ea->eqp", self.B, ue, optimize=True)
+        return deformation_gradient(Gu, self.pairs, self._f0q)
+
+    def _admissible(self, F):
+        J = law.det(F)
+        bad = ~(J > 1.0)  # catches NaN too
+        if not bad.any():
+            return None
+        e, q = np.unravel_index(np.argmax(bad), bad.shape)
+        why = "J is NaN" if np.isnan(J[e, q]) else f"J = {J[e, q]:.6g} <= 1 (drier than dry)"
+        return {"element": int(e), "x": self._centroids[:, e].tolist(), "J": float(J[e, q]), "why": why}
+
+    # -- residual, tangent, energy -------------------------------------------------
+    def _stress_pairs(self, F, mu, T, scale):
+        S = law.nominal_stress(F, mu, T, self.gel)
+        w = scale * self.dx / self.J0  # (nel, nqp)
+        P = np.stack([S[i, K] * self._f0q[K] for (i, K) in self.pairs], axis=-1)
+        return P * w[:, :, None]  # (nel, nqp, npairs)
+
+    def residual(self, u, mu, T):
+        """Global residual (zero at constrained dofs) and the inadmissibility report.
+
+        Returns
+        -------
+        r : ndarray (ndofs,)
+        bad : None or dict
+        """
+        mu, T, scale = self._fields(mu, T)
+        F, _ = self.kinematics(u)
+        bad = self._admissible(F)
+        if bad is not None:
+            return np.full(self.ndofs, np.nan), bad
+        with np.errstate(invalid="ignore", divide="ignore"):
+            P = self._stress_pairs(F, mu, T, scale)
+        re = np.einsum("eqpa,eqp->ea", self.B, P, optimize=True)
+        r = self.scatter.vector(re)
+        r[~self.free] = 0.0
+        return r, None
+
+    def tangent(self, u, mu, T):
+        """Tangent matrix (CSR) with identity rows/columns at constrained dofs."""
+        mu, T, scale = self._fields(mu, T)
+        F, _ = self.kinematics(u)
+        return self.scatter.matrix(self._element_tangents(F, mu, T, scale))
+
+    def _element_tangents(self, F, mu, T, scale):
+        A = law.tangent(F, mu, T, self.gel)  # (3,3,3,3,nel,nqp)
+        idx = [3 * i + K for (i, K) in self.pairs]
+        A = A.reshape(9, 9, self.nel, self.nqp)[np.ix_(idx, idx)]
+        fK = np.array([self._f0q[K] for (_, K) in self.pairs])  # (np, nel, 1)
+        w = scale * self.dx / self.J0
+        D = A * (fK[:, None] * fK[None, :]) * w  # (np, np, nel, nqp)
+        D = np.ascontiguousarray(D.transpose(2, 3, 0, 1))
+        DB = D @ self.B  # (nel, nqp, np, nvec)
+        nvec = self.B.shape[-1]
+        Bf = self.B.reshape(self.nel, -1, nvec)
+        return np.matmul(Bf.transpose(0, 2, 1), DB.reshape(self.nel, -1, nvec))
+
+    def energy(self, u, mu, T):
+        """Total energy ``int (T/T_ref) w / J0 dX`` (inf if inadmissible)."""
+        mu, T, scale = self._fields(mu, T)
+        F, _ = self.kinematics(u)
+        if self._admissible(F) is not None:
+            return np.inf
+        return float(np.sum(law.energy(F, mu, T, self.gel) * scale * self.dx / self.J0))
+
+    # -- solve ----------------------------------------------------------------------
+    def initial_guess(self, u0=None):
+        """``u0`` with the Dirichlet values imposed.
+
+        Without ``u0``: the mesh state, stretched homogeneously along every axis
+        that has a held stretch (so that a held stretch does not start by
+        crushing the first layer of elements).
+        """
+        if u0 is None:
+            u = self._lift.copy()
+        else:
+            u = np.array(u0, dtype=float, copy=True)
+        if u.shape != (self.ndofs,):
+            raise InputError(f"u0 must have shape ({self.ndofs},), got {u.shape}")
+        u[self.dirichlet_dofs] = self.dirichlet_values
+        return u
+
+    def solve(self, mu=0.0, T=None, u0=None, maxiter=None) -> NewtonResult:
+        """Newton solve of the equilibrium at (mu, T).
+
+        Parameters
+        ----------
+        mu, T : float or ndarray (nel,)
+            Chemical potential (kT) and temperature (K); T defaults to T_ref.
+        u0 : ndarray, optional
+            Starting guess (default: the mesh state).
+        maxiter : int, optional
+
+        Returns
+        -------
+        NewtonResult
+            ``converged=False`` with ``message``/``where`` if it failed; it
+            never raises for numerical trouble.
+        """
+        if T is None:
+            if self.T_ref is None:
+                raise InputError("solve needs T (no T_ref set)")
+            T = self.T_ref
+        self._fields(mu, T)  # validates and fixes T_ref
+        u = self.initial_guess(u0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            res = newton(lambda v: self.residual(v, mu, T), lambda v: self.tangent(v, mu, T),
+                         self.solve_linear, u, self.free, self.rtol * self.force_scale,
+                         self.du_tol, maxiter or self.maxiter)
+        log.debug("solve at T=%s mu=%s: %s", np.mean(T), np.mean(mu), res.message)
+        return res
+
+    # -- output ---------------------------------------------------------------------
+    def _mean(self, q):
+        return (q * self.dx).sum(-1) / self.dx.sum(-1)
+
+    def cell_fields(self, u, mu=0.0, T=None):
+        """Element means of the state.
+
+        Returns
+        -------
+        dict of ndarray (nel,)
+            ``J`` (from dry), ``Jp`` (``J' = J / J0``), ``Ibar``, ``sigma_m`` and
+            ``von_mises`` (in kT/nu at the local T), and ``Cinv_p`` of shape
+            (dim, dim, nel): ``(F'^T F')^{-1}`` restricted to the mesh
+            dimensions.  Means are weighted by the integration weights
+            (for axisymmetric meshes the true volume, R dR dZ).
+        """
+        T = self.T_ref if T is None else T
+        mu, T, _ = self._fields(mu, T)
+        F, Fp = self.kinematics(u)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            J = law.det(F)
+            C = np.einsum("kI...,kJ...->IJ...", Fp, Fp)
+            Cinv = np.linalg.inv(C.transpose(2, 3, 0, 1)).transpose(2, 3, 0, 1)
+            out = {
+                "J": self._mean(J),
+                "Jp": self._mean(J / self.J0),
+                "Ibar": self._mean(law.isochoric_invariant(F)),
+                "sigma_m": self._mean(law.mean_stress(F, mu, T, self.gel)),
+                "von_mises": self._mean(law.von_mises(F, mu, T, self.gel)),
+                "Cinv_p": self._mean(Cinv[: self.dim, : self.dim]),
+            }
+        return out
+
+    def quadrature_F(self, u):
+        """Full ``F`` (3, 3, nel, nqp) at quadrature points, for the material law."""
+        return self.kinematics(u)[0]
+
+    def nodal_displacement(self, u):
+        """Displacement at the mesh vertices, shape (npoints, dim)."""
+        return u.reshape(-1, self.dim)[self.sbasis.nodal_dofs[0]]
+
+    def probes(self, points):
+        """Displacement interpolation at fixed points (mesh coordinates).
+
+        Parameters
+        ----------
+        points : array_like (npoints, dim)
+
+        Returns
+        -------
+        callable(u) -> ndarray (npoints, dim)
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, self.dim)
+        P = self.sbasis.probes(pts.T).tocsr()
+        return lambda u: np.column_stack([P @ u.reshape(-1, self.dim)[:, c] for c in range(self.dim)])
+
+    def probe_elements(self, points):
+        """Index of the element containing each point (mesh coordinates)."""
+        pts = np.asarray(points, dtype=float).reshape(-1, self.dim)
+        return np.asarray(self.mesh.element_finder()(*pts.T))
+
+    def probe_J(self, points):
+        """``callable(u) -> (npoints,)`` J (from dry) of the element containing each point."""
+        elems = self.probe_elements(points)
+        return lambda u: self.cell_fields(u)["J"][elems]
+
+    def volume_ratio(self, u):
+        """Current volume / initial mesh volume (axisymmetric: of the body of revolution)."""
+        _, Fp = self.kinematics(u)
+        return float(np.sum(law.det(Fp) * self.dx) / np.sum(self.dx))

@@ -1,0 +1,146 @@
+"""Newton's method with a backtracking line search on the residual norm."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class NewtonResult:
+    """Outcome of one nonlinear solve.
+
+    Attributes
+    ----------
+    u : ndarray
+        Displacement dofs (the last accepted iterate if not converged).
+    converged : bool
+    iterations : int
+        Newton iterations (tangent solves) done.
+    residual_norms : list of float
+        ``||r||`` (free dofs) of the initial guess and after each iteration.
+    increment_norms : list of float
+        ``max |du|`` of each accepted (line-searched) increment.
+    time_assembly, time_solve : float
+        Seconds in residual/tangent assembly and in the linear solver.
+    message : str
+        Why it stopped.
+    where : dict
+        On failure: element index, coordinates, J and the reason, if known.
+    """
+
+    u: np.ndarray
+    converged: bool
+    iterations: int = 0
+    residual_norms: list = field(default_factory=list)
+    increment_norms: list = field(default_factory=list)
+    time_assembly: float = 0.0
+    time_solve: float = 0.0
+    message: str = ""
+    where: dict = field(default_factory=dict)
+
+    @property
+    def seconds(self) -> dict:
+        """``{"assembly": ..., "solve": ...}``."""
+        return {"assembly": self.time_assembly, "solve": self.time_solve}
+
+
+def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_halvings=12):
+    """Solve ``residual(u) = 0``.
+
+    Parameters
+    ----------
+    residual : callable(u) -> (r, bad)
+        Global residual (zero at constrained dofs) and ``None`` or a dict
+        describing why ``u`` is inadmissible (J <= 1, NaN).
+    tangent : callable(u) -> K
+        Tangent with identity rows/columns at constrained dofs.
+    solve : callable(K, b) -> x
+    u : ndarray
+        Initial guess with the Dirichlet values already set.
+    free : ndarray of bool
+        Unconstrained dofs.
+    r_tol : float
+        Absolute residual tolerance.
+    du_tol : float
+        Tolerance on ``max |du|`` of the last increment.
+    maxiter, max_halvings : int
+
+    Returns
+    -------
+    NewtonResult
+    """
+    res = NewtonResult(u=u.copy(), converged=False)
+    t0 = time.perf_counter()
+    r, bad = residual(u)
+    res.time_assembly += time.perf_counter() - t0
+    if bad is not None:
+        res.message, res.where = "inadmissible initial guess: " + bad["why"], bad
+        return res
+    rn = float(np.linalg.norm(r[free]))
+    res.residual_norms.append(rn)
+    if not np.isfinite(rn):
+        res.message = "residual is not finite at the initial guess"
+        return res
+    if rn <= r_tol:
+        res.converged, res.message = True, "initial guess satisfies the tolerance"
+        return res
+    for it in range(1, maxiter + 1):
+        t0 = time.perf_counter()
+        K = tangent(u)
+        t1 = time.perf_counter()
+        try:
+            du = solve(K, -r)
+        except Exception as exc:  # singular factorisation, CG breakdown
+            res.time_assembly += t1 - t0
+            res.iterations = it
+            res.message = f"linear solve failed: {exc}"
+            return res
+        t2 = time.perf_counter()
+        res.time_assembly += t1 - t0
+        res.time_solve += t2 - t1
+        du = np.asarray(du).ravel()
+        du[~free] = 0.0
+        if not np.all(np.isfinite(du)):
+            res.iterations = it
+            res.message = "linear solve returned non-finite values (singular tangent)"
+            return res
+        alpha, accepted, last_bad = 1.0, False, None
+        for _ in range(max_halvings + 1):
+            trial = u + alpha * du
+            t0 = time.perf_counter()
+            rt, bad = residual(trial)
+            res.time_assembly += time.perf_counter() - t0
+            if bad is None:
+                rtn = float(np.linalg.norm(rt[free]))
+                # Sufficient decrease, or already below tolerance (the norm
+                # sits on its round-off floor and need not decrease further).
+                if np.isfinite(rtn) and (rtn <= (1.0 - 1e-4 * alpha) * rn or rtn <= r_tol):
+                    accepted = True
+                    break
+            else:
+                last_bad = bad
+            alpha *= 0.5
+        res.iterations = it
+        if not accepted:
+            res.message = (f"line search failed at iteration {it} (residual {rn:.3e})"
+                           + (f"; {last_bad['why']}" if last_bad else ""))
+            res.where = last_bad or {}
+            return res
+        u, r, rn = trial, rt, rtn
+        dn = float(alpha * np.max(np.abs(du))) if du.size else 0.0
+        res.u = u
+        res.residual_norms.append(rn)
+        res.increment_norms.append(dn)
+        log.debug("newton %d: |r| = %.3e, |du| = %.3e, alpha = %g", it, rn, dn, alpha)
+        if rn <= r_tol and dn <= du_tol:
+            res.converged = True
+            res.message = f"converged in {it} iterations"
+            return res
+    res.message = f"no convergence in {maxiter} iterations (residual {rn:.3e})"
+    return res
