@@ -1,0 +1,160 @@
+"""Solvent transport: manufactured solutions (rates), fixed-stress conservation, relaxation."""
+
+import numpy as np
+import pytest
+import skfem
+
+from splitgel.material import law
+from splitgel.material.params import Gel
+from splitgel.transport import SolventTransport
+
+K0 = np.array([[2.0, 0.5, 0.3], [0.5, 1.0, 0.2], [0.3, 0.2, 1.5]])  # SPD, full
+
+
+def _box(n, dim):
+    xs = [np.linspace(0, 1, n + 1)] * dim
+    m = (skfem.MeshQuad if dim == 2 else skfem.MeshHex).init_tensor(*xs)
+    names = "xyz"
+    bnd = {}
+    for d in range(dim):
+        bnd[f"{names[d]}min"] = (lambda d: lambda x: np.isclose(x[d], 0))(d)
+        bnd[f"{names[d]}max"] = (lambda d: lambda x: np.isclose(x[d], 1))(d)
+    return m.with_boundaries(bnd)
+
+
+def _all(dim):
+    return [f"{c}{s}" for c in "xyz"[:dim] for s in ("min", "max")]
+
+
+def mms_error(n, dim, tensor):
+    """Steady Div(Mbar Grad mu) = f through the public API; returns the L2 cell error.
+
+    mu = prod sin(pi x_i) (zero on the bath = whole boundary), Mbar = (1 + x0/2) K with
+    K = K0 (tensor) or 1 (scalar).  Mbar is produced the way the operator does it,
+    (J-1)/J * J' * C'^{-1} with J = 2 and C'^{-1} = 2 Mbar / J'; cap = 0 so the step's
+    J' change alone balances the divergence.
+    """
+    m = _box(n, dim)
+    st = SolventTransport(m, _all(dim), 0.0, 0.0)
+    x = np.asarray(st.view.fv.cellCenters)
+    K = K0[:dim, :dim] if tensor else np.eye(dim)
+    s, c = np.sin(np.pi * x), np.cos(np.pi * x)
+    u = np.prod(s, axis=0)
+    # grad u and div((1 + x0/2) K grad u), by hand
+    g = np.array([np.pi * c[i] * np.prod(np.delete(s, i, 0), axis=0) for i in range(dim)])
+    H = np.empty((dim, dim) + u.shape)
+    for i in range(dim):
+        for j in range(dim):
+            H[i, j] = (-np.pi**2 * u) if i == j else (np.pi**2 * c[i] * c[j] *
+                                                      np.prod(np.delete(s, [i, j], 0), axis=0))
+    w = 1 + 0.5 * x[0]
+    div = w * np.einsum("ij,ij...->...", K, H) + 0.5 * (K[0] @ g)
+    ncell = st.view.ncells
+    dt = 1e-3
+    Jp = 1.0 + dt * div
+    Cinv = 2.0 * K[:, :, None] * (w / Jp)[None, None, :]
+    mu, info = st.solve(dt, Jp_iter=Jp, Jp_old=np.ones(ncell), J=np.full(ncell, 2.0),
+                        Cinv_p=Cinv, cap=np.zeros(ncell), J0=1.0, mu_iter=np.zeros(ncell))
+    V = st.cell_measure
+    return np.sqrt(np.sum(V * (mu - u) ** 2) / V.sum()), info
+
+
+@pytest.mark.parametrize("dim, ns", [(2, (8, 16, 32)), (3, (4, 8, 16))])
+@pytest.mark.parametrize("tensor", [False, True])
+def test_manufactured_solution_second_order(dim, ns, tensor):
+    errs = [mms_error(n, dim, tensor)[0] for n in ns]
+    rates = np.log2(np.array(errs[:-1]) / errs[1:])
+    np.testing.assert_allclose(rates, 2.0, atol=0.1)
+
+
+def _J_free(mu, T, gel, J):
+    """Free-swelling local equilibrium J(mu) (MODEL.md Eq. 54) by Newton with law.capacity."""
+    J = np.array(J, dtype=float)
+    for _ in range(80):
+        f = law.local_mu(J, 3.0, 0.0, T, gel) - mu
+        J = J - f * law.capacity(J, 3.0, T, gel)
+        if np.max(np.abs(f)) < 1e-15:
+            break
+    return J
+
+
+@pytest.mark.parametrize("dim, n", [(2, 8), (3, 4)])
+def test_fixed_stress_loop_conserves_solvent_and_relaxes(dim, n):
+    """Mechanics replaced by the exact local relation J = J(mu) (free swelling, Ibar = 3).
+
+    The 303 K gel (stretch 2.200703) sits in 283 K water: its mu jumps to -0.0160537 and
+    relaxes to the bath's 0 through the two max faces.  Each converged step must satisfy
+    content(J'^{n+1}) - content(J'^n) = dt * inflow to 1e-10 of the change.
+    """
+    gel, T = Gel(), 283.0
+    m = _box(n, dim)
+    J0 = 2.200703**3
+    J0 = float(_J_free(0.0, 303.0, gel, J0))
+    mu0 = float(law.local_mu(J0, 3.0, 0.0, T, gel))
+    assert mu0 == pytest.approx(-0.0160537, abs=1e-6)
+    bath = ["xmax", "ymax"] + (["zmax"] if dim == 3 else [])
+    st = SolventTransport(m, bath, 0.0, mu0)
+    nc = st.view.ncells
+    J = np.full(nc, J0)
+    Jp = J / J0
+    dt, t = 1e-3, 0.0
+    worst = 0.0
+    while t < 1000.0:
+        Jp_n = Jp.copy()
+        for k in range(60):
+            Cinv = np.eye(dim)[:, :, None] * Jp ** (-2.0 / 3.0)
+            mu, info = st.solve(dt, Jp, None, J, Cinv, law.capacity(J, 3.0, T, gel), J0, st.mu)
+            Jp_k = Jp
+            J = _J_free(mu, T, gel, J)
+            Jp = J / J0
+            if info.dmu < 1e-14:
+                break
+        assert k < 59
+        change = st.content(Jp_k) - st.content(Jp_n)
+        worst = max(worst, abs(change - dt * info.inflow))
+        st.accept(Jp_k)
+        Jp = Jp_k
+        J = Jp * J0
+        t += dt
+        dt = min(dt * 2.0, 100.0)
+    swelling = st.content(Jp) - st.content0
+    assert swelling > 0.5 * st.content0     # the gel took up a lot of solvent
+    # every step's balance and the ledger, relative to the solvent taken up
+    assert worst < 1e-10 * swelling
+    assert abs(st.mass_error()) * st.content0 < 1e-10 * swelling
+    assert np.max(np.abs(st.mu)) < 1e-5          # relaxed to the bath
+    J_bath = float(_J_free(0.0, T, gel, 3.067311**3))
+    np.testing.assert_allclose(J, J_bath, rtol=1e-3)
+    assert J_bath ** (1 / 3) == pytest.approx(3.067311, abs=1e-6)
+
+
+def test_closed_faces_carry_no_flux_with_sheared_tensor():
+    m = _box(5, 3)
+    st = SolventTransport(m, [], 0.0, 0.0)  # sealed everywhere
+    rng = np.random.default_rng(1)
+    nc = st.view.ncells
+    A = rng.normal(size=(3, 3, nc)) * 0.3 + np.eye(3)[:, :, None]
+    Cinv = np.einsum("ikn,jkn->ijn", A, A)  # SPD with off-diagonals
+    mu = rng.normal(size=nc)
+    q = st.face_flux(mu, np.full(nc, 3.0), np.ones(nc), Cinv)
+    ext = np.asarray(st.view.fv.exteriorFaces)
+    assert np.all(q[ext] == 0.0)
+    div = st.op.divergence_integral(st.mobility(3.0, 1.0, Cinv), mu)
+    assert abs(div.sum()) < 1e-12 * np.abs(div).sum()
+
+
+def test_extra_rate_enters_like_a_J_change_and_solvers_agree():
+    m = _box(6, 2)
+    nc = 36
+    rng = np.random.default_rng(2)
+    rate = rng.normal(size=nc) * 1e-2
+    cap = np.full(nc, 0.5)
+    args = dict(J=np.full(nc, 2.5), Cinv_p=1.0, cap=cap, J0=2.0, mu_iter=np.zeros(nc))
+    ref = None
+    for solver in ("lu", "pcg", "gmres"):
+        st = SolventTransport(m, ["xmax"], 0.0, 0.0, solver=solver, tol=1e-12)
+        mu1, _ = st.solve(0.1, np.ones(nc) + 0.1 * rate, np.ones(nc), **args)
+        mu2, _ = st.solve(0.1, np.ones(nc) + 0.1 * rate, np.ones(nc) + 0.1 * rate, extra_rate=rate, **args)
+        np.testing.assert_allclose(mu1, mu2, atol=1e-13)
+        ref = mu1 if ref is None else ref
+        np.testing.assert_allclose(mu1, ref, rtol=1e-8, atol=1e-12)
