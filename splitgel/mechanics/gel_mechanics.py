@@ -66,7 +66,7 @@ class GelMechanics:
     T_ref : float, optional
         Temperature of the energy scale kT_ref/nu; default: the T of the first solve.
     solver : str or callable
-        ``"superlu"`` (default), ``"superlu-colamd"``, ``"cg-ilu"``, ``"cg-amg"``
+        ``"superlu"`` (default), ``"superlu-colamd"``, ``"cg-amg"``
         (needs pyamg) or ``callable(A, b) -> x``.
     intorder : int, optional
         Quadrature degree; default 2 for order 1 and 4 for order 2.
