@@ -103,6 +103,7 @@ class FVOperator:
         self._area = np.asarray(fv._faceAreas) * view.face_weight
         self._dist = np.asarray(fv._cellDistances)
         self._volume = np.asarray(fv.cellVolumes)
+        self._eq = None
 
     # -- face quantities ---------------------------------------------------------------------
     def face_tensor(self, K_cell) -> np.ndarray:
@@ -142,6 +143,20 @@ class FVOperator:
         return out
 
     # -- solve -------------------------------------------------------------------------------
+    def _equation(self):
+        if self._eq is None:
+            fp = fipy()
+            fv = self.view.fv
+            coeff = fp.FaceVariable(mesh=fv, value=0.0)
+            a = fp.CellVariable(mesh=fv, value=0.0)
+            s = fp.CellVariable(mesh=fv, value=0.0)
+            eq = fp.ImplicitSourceTerm(coeff=a, var=self.var) - fp.DiffusionTerm(coeff=coeff, var=self.var) == s
+            # keep the assembled system: the tangential sweeps reuse it
+            eq.cacheMatrix()
+            eq.cacheRHSvector()
+            self._eq = (eq, coeff, a, s)
+        return self._eq
+
     def solve(self, K_cell, a_cell, s_cell, where=None) -> SolveInfo:
         """Solve ``a u - Div(K Grad u) = s`` for ``u`` (in place on :attr:`var`).
 
@@ -157,38 +172,70 @@ class FVOperator:
         -------
         SolveInfo
         """
-        fp = fipy()
         t0 = time.perf_counter()
         v = self.view
         Kf = self.face_tensor(K_cell)
-        coeff = fp.FaceVariable(mesh=v.fv, value=self._normal_coeff(Kf) * v.face_weight)
-        a = fp.CellVariable(mesh=v.fv, value=np.asarray(a_cell, float) * v.cell_weight)
+        eq, coeff, a, s = self._equation()
+        # The equation object is built once: rebuilding FiPy's lazy variable tree costs
+        # far more than the sparse solve below ~10^4 cells.  Only values change here.
+        coeff.value = self._normal_coeff(Kf) * v.face_weight
+        a.value = np.asarray(a_cell, float) * v.cell_weight
         s_base = np.asarray(s_cell, float) * v.cell_weight
-        s = fp.CellVariable(mesh=v.fv, value=s_base)
-        eq = fp.ImplicitSourceTerm(coeff=a, var=self.var) - fp.DiffusionTerm(coeff=coeff, var=self.var) == s
+        s.value = s_base
         tangential = _has_offdiagonal(Kf)
         info = SolveInfo()
-        for k in range(self.max_sweeps if tangential else 1):
-            before = np.array(self.var.value)
-            if tangential:
-                # FiPy multiplies sources by the cell volume: pass the integral / volume.
-                s.value = s_base + self._scatter(self._tangential_flux(Kf, None)) / self._volume
-            info.residual = float(eq.sweep(var=self.var, solver=self.solver))
-            info.sweeps = k + 1
-            conv = getattr(self.solver, "convergence", None)
-            info.linear_iterations = int(getattr(conv, "iterations", 0) or 0)
-            u = self.var.value
+        t_int = self._scatter(self._tangential_flux(Kf, None)) if tangential else 0.0
+        # FiPy multiplies sources by the cell volume: pass the integral / volume.
+        s.value = s_base + t_int / self._volume
+        before = np.array(self.var.value)
+        info.residual = float(eq.sweep(var=self.var, solver=self.solver))
+        info.sweeps = 1
+        conv = getattr(self.solver, "convergence", None)
+        info.linear_iterations = int(getattr(conv, "iterations", 0) or 0)
+        u = self._check(where, 1)
+        info.change = float(np.max(np.abs(u - before)))
+        if tangential:
+            self._sweep_tangential(eq, Kf, t_int, info, where)
+        info.wall_time_s = time.perf_counter() - t0
+        return info
+
+    def _check(self, where, sweep):
+        u = np.asarray(self.var.value)
+        if not np.all(np.isfinite(u)):
+            raise NumericalFailure(f"{self.name}: linear solve gave non-finite values",
+                                   where=dict(where or {}, sweep=sweep))
+        return u
+
+    def _sweep_tangential(self, eq, Kf, t_int, info, where):
+        """Fixed point on the explicit tangential flux with FiPy's matrix factorised once.
+
+        Only the right-hand side changes between sweeps (by the tangential source), so
+        re-assembling and re-factorising in FiPy for each sweep (what ``eq.sweep`` does)
+        would repeat the same LU 10-30 times.  The first solve above used the configured
+        solver; the sweeps reuse one SuperLU factorisation of the same matrix.
+        """
+        from scipy.sparse.linalg import splu
+
+        A = eq.matrix.matrix
+        b_fixed = np.asarray(eq.RHSvector) - t_int
+        lu = splu(A.tocsc())
+        u = np.array(self.var.value)
+        for k in range(2, self.max_sweeps + 1):
+            t_int = self._scatter(self._tangential_flux(Kf, u))
+            u_new = lu.solve(b_fixed + t_int)
+            info.change = float(np.max(np.abs(u_new - u)))
+            info.sweeps = k
+            u = u_new
             if not np.all(np.isfinite(u)):
-                raise NumericalFailure(f"{self.name}: linear solve gave non-finite values",
-                                       where=dict(where or {}, sweep=k + 1))
-            info.change = float(np.max(np.abs(u - before)))
-            if not tangential or info.change <= self.tol * max(1.0, float(np.max(np.abs(u)))):
+                raise NumericalFailure(f"{self.name}: tangential sweep gave non-finite values",
+                                       where=dict(where or {}, sweep=k))
+            if info.change <= self.tol * max(1.0, float(np.max(np.abs(u)))):
                 break
         else:
             _log.warning("%s: tangential sweeps stopped after %d, max change %.3e",
                          self.name, info.sweeps, info.change)
-        info.wall_time_s = time.perf_counter() - t0
-        return info
+        self.var.value = u
+        info.residual = float(np.linalg.norm(A @ u - b_fixed - t_int))
 
     # -- fluxes ------------------------------------------------------------------------------
     def face_flux(self, K_cell, u=None) -> np.ndarray:
