@@ -25,7 +25,7 @@ from ..material import law
 from ..material.params import Gel
 from .assembly import Scatter
 from .bcs import dirichlet
-from .kinematics import KINDS, deformation_gradient, gradient_operator, pairs
+from .kinematics import KINDS, deformation_gradient, operator, pairs
 from .newton import NewtonResult, newton
 from .solvers import get_solver
 
@@ -103,7 +103,7 @@ class GelMechanics:
         self._f0q = self.f0  # (3, nel, 1), broadcasts over quadrature points
 
         self.pairs = pairs(kind, dim)
-        self.B, self.dx = gradient_operator(self.sbasis, kind)
+        self.op, self.dx = operator(self.sbasis, kind)
         sd = self.sbasis.element_dofs.T  # (nel, nb)
         self.gdofs = (dim * sd[:, :, None] + np.arange(dim)).reshape(self.nel, -1)
 
@@ -122,7 +122,7 @@ class GelMechanics:
 
         # Unit-stress force scale: what 1 kT/nu of stress puts on the dofs.
         self.force_scale = float(np.linalg.norm(
-            self.scatter.vector(np.einsum("eqpa,eq->ea", np.abs(self.B), self.dx))[self.free]))
+            self.scatter.vector(self.op.abs_divergence(self.dx))[self.free]))
         size = float(np.ptp(mesh.p, axis=1).max())
         self.du_tol = float(du_tol) * size
         self._vbasis = None
@@ -194,7 +194,7 @@ class GelMechanics:
     def kinematics(self, u):
         """``(F, F')`` at quadrature points, each (3, 3, nel, nqp)."""
         ue = u[self.gdofs]  # (nel, nvec)
-        Gu = np.einsum("eqpa,ea->eqp", self.B, ue, optimize=True)
+        Gu = self.op.grad(ue)
         return deformation_gradient(Gu, self.pairs, self._f0q)
 
     def _admissible(self, F):
@@ -228,7 +228,7 @@ class GelMechanics:
             return np.full(self.ndofs, np.nan), bad
         with np.errstate(invalid="ignore", divide="ignore"):
             P = self._stress_pairs(F, mu, T, scale)
-        re = np.einsum("eqpa,eqp->ea", self.B, P, optimize=True)
+        re = self.op.divergence(P)
         r = self.scatter.vector(re)
         r[~self.free] = 0.0
         return r, None
@@ -246,11 +246,7 @@ class GelMechanics:
         fK = np.array([self._f0q[K] for (_, K) in self.pairs])  # (np, nel, 1)
         w = scale * self.dx / self.J0
         D = A * (fK[:, None] * fK[None, :]) * w  # (np, np, nel, nqp)
-        D = np.ascontiguousarray(D.transpose(2, 3, 0, 1))
-        DB = D @ self.B  # (nel, nqp, np, nvec)
-        nvec = self.B.shape[-1]
-        Bf = self.B.reshape(self.nel, -1, nvec)
-        return np.matmul(Bf.transpose(0, 2, 1), DB.reshape(self.nel, -1, nvec))
+        return self.op.stiffness(np.ascontiguousarray(D.transpose(2, 3, 0, 1)))
 
     def energy(self, u, mu, T):
         """Total energy ``int (T/T_ref) w / J0 dX`` (inf if inadmissible)."""

@@ -93,3 +93,99 @@ def deformation_gradient(Gu, pl, f0):
     # F0 is diagonal, so column K of F' is scaled by f0_K.
     F = Fp * f0[None, :, :, :]
     return F, Fp
+
+
+class DenseOperator:
+    """Gradient operator stored as the dense ``B`` (used for the 2-D kinds).
+
+    Parameters
+    ----------
+    B : ndarray, (nel, nqp, npairs, nvec)
+    """
+
+    def __init__(self, B):
+        self.B = B
+        self.nel, self.nqp, self.npairs, self.nvec = B.shape
+
+    def grad(self, ue):
+        """``(nel, nqp, npairs)`` gradient entries of element dofs ``ue`` (nel, nvec)."""
+        return (self.B.reshape(self.nel, -1, self.nvec) @ ue[:, :, None]).reshape(self.nel, self.nqp, -1)
+
+    def divergence(self, P):
+        """Element vectors ``B^T P`` for weighted stresses ``P`` (nel, nqp, npairs)."""
+        Bf = self.B.reshape(self.nel, -1, self.nvec)
+        return (Bf.transpose(0, 2, 1) @ P.reshape(self.nel, -1, 1))[:, :, 0]
+
+    def stiffness(self, D):
+        """Element matrices ``B^T D B`` for weighted moduli ``D`` (nel, nqp, npairs, npairs)."""
+        DB = D @ self.B
+        Bf = self.B.reshape(self.nel, -1, self.nvec)
+        return np.matmul(Bf.transpose(0, 2, 1), DB.reshape(self.nel, -1, self.nvec))
+
+    def abs_divergence(self, dx):
+        """``|B|^T`` applied to a unit stress in every pair (the force scale)."""
+        return np.einsum("eqpa,eq->ea", np.abs(self.B), dx)
+
+
+class SolidOperator:
+    """Gradient operator of 3-D solids from the scalar basis gradients only.
+
+    ``B`` is block-structured in 3-D (component i of the test function only
+    sees row i of ``grad v``), so storing the scalar gradients ``G`` and
+    assembling the nine 3x3 component blocks separately costs about a quarter
+    of the dense product and a ninth of the memory.
+
+    Parameters
+    ----------
+    sbasis : skfem.CellBasis
+        Scalar basis on a 3-D mesh.
+    """
+
+    def __init__(self, sbasis):
+        nb = sbasis.Nbfun
+        self.nel, self.nqp = sbasis.dx.shape
+        self.nb, self.nvec, self.npairs = nb, 3 * nb, 9
+        G = np.empty((self.nel, self.nqp, 3, nb))
+        for a in range(nb):
+            G[:, :, :, a] = sbasis.basis[a][0].grad.transpose(1, 2, 0)
+        self.G = G
+        self.GT = np.ascontiguousarray(G.transpose(0, 3, 1, 2).reshape(self.nel, nb, -1))
+
+    def grad(self, ue):
+        u = ue.reshape(self.nel, 1, self.nb, 3)
+        g = self.G @ u  # (nel, nqp, K, i)
+        return g.transpose(0, 1, 3, 2).reshape(self.nel, self.nqp, 9)
+
+    def divergence(self, P):
+        Pk = P.reshape(self.nel, self.nqp, 3, 3).transpose(0, 1, 3, 2).reshape(self.nel, -1, 3)
+        return (self.GT @ Pk).reshape(self.nel, -1)
+
+    def stiffness(self, D):
+        D6 = D.reshape(self.nel, self.nqp, 3, 3, 3, 3)  # (i, K, j, L)
+        nb = self.nb
+        Ke = np.empty((self.nel, nb, 3, nb, 3))
+        for i in range(3):
+            for j in range(i, 3):
+                # M_KB = sum_L D_iKjL G_LB with elementwise products: numpy's
+                # stacked matmul is slow for 3x3 blocks.
+                M = sum(D6[:, :, i, :, j, L, None] * self.G[:, :, None, L, :] for L in range(3))
+                blk = self.GT @ M.reshape(self.nel, -1, nb)
+                Ke[:, :, i, :, j] = blk
+                if j != i:
+                    Ke[:, :, j, :, i] = blk.transpose(0, 2, 1)
+        return Ke.reshape(self.nel, self.nvec, self.nvec)
+
+    def abs_divergence(self, dx):
+        s = np.einsum("eqka,eq->ea", np.abs(self.G), dx)
+        return np.repeat(s, 3, axis=1)
+
+
+def operator(sbasis, kind):
+    """The gradient operator and integration weights for a kind (see :func:`gradient_operator`)."""
+    # Measured on 16^3 Q1 / 8^3 Q2 hexes: the dense product wins for 8-node
+    # elements (0.10 vs 0.16 s per tangent), the block form for 27-node ones
+    # (0.13 vs 0.54 s).
+    if kind == "3d" and sbasis.Nbfun >= 10:
+        return SolidOperator(sbasis), sbasis.dx.copy()
+    B, dx = gradient_operator(sbasis, kind)
+    return DenseOperator(B), dx
