@@ -11,7 +11,11 @@ extrapolation of the three finest Q2 levels; errors of both orders are measured
 against it and the observed rates are fitted from consecutive levels.  The
 bonded corner is a stress singularity, so rates below the smooth-solution ones
 (2 for Q1, 3-4 for Q2 in a point displacement) are expected; the measured
-ones are lower still (about 0.3-0.7, see the report), which is an open question.
+ones are lower still (about 0.3-0.6, falling with h).  The corner is more than
+a linear-elastic singularity here: the J of the element at the bonded corner
+drops with refinement (13.4 on 16 x 8 Q2, 11.7 on 32 x 16 Q2, 9.5 on 64 x 32 Q1)
+while the free side folds toward the substrate, so the point value and the
+volume converge slowly.  A smooth inhomogeneous case is still to be added.
 """
 
 from __future__ import annotations
