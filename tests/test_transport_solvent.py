@@ -7,9 +7,7 @@ import skfem
 from splitgel.material import law
 from splitgel.material.params import Gel
 from splitgel.transport import SolventTransport
-
-K0 = np.array([[2.0, 0.5, 0.3], [0.5, 1.0, 0.2], [0.3, 0.2, 1.5]])  # SPD, full
-
+from transport_mms import mms_error
 
 def _box(n, dim):
     xs = [np.linspace(0, 1, n + 1)] * dim
@@ -24,39 +22,6 @@ def _box(n, dim):
 
 def _all(dim):
     return [f"{c}{s}" for c in "xyz"[:dim] for s in ("min", "max")]
-
-
-def mms_error(n, dim, tensor):
-    """Steady Div(Mbar Grad mu) = f through the public API; returns the L2 cell error.
-
-    mu = prod sin(pi x_i) (zero on the bath = whole boundary), Mbar = (1 + x0/2) K with
-    K = K0 (tensor) or 1 (scalar).  Mbar is produced the way the operator does it,
-    (J-1)/J * J' * C'^{-1} with J = 2 and C'^{-1} = 2 Mbar / J'; cap = 0 so the step's
-    J' change alone balances the divergence.
-    """
-    m = _box(n, dim)
-    st = SolventTransport(m, _all(dim), 0.0, 0.0)
-    x = np.asarray(st.view.fv.cellCenters)
-    K = K0[:dim, :dim] if tensor else np.eye(dim)
-    s, c = np.sin(np.pi * x), np.cos(np.pi * x)
-    u = np.prod(s, axis=0)
-    # grad u and div((1 + x0/2) K grad u), by hand
-    g = np.array([np.pi * c[i] * np.prod(np.delete(s, i, 0), axis=0) for i in range(dim)])
-    H = np.empty((dim, dim) + u.shape)
-    for i in range(dim):
-        for j in range(dim):
-            H[i, j] = (-np.pi**2 * u) if i == j else (np.pi**2 * c[i] * c[j] *
-                                                      np.prod(np.delete(s, [i, j], 0), axis=0))
-    w = 1 + 0.5 * x[0]
-    div = w * np.einsum("ij,ij...->...", K, H) + 0.5 * (K[0] @ g)
-    ncell = st.view.ncells
-    dt = 1e-3
-    Jp = 1.0 + dt * div
-    Cinv = 2.0 * K[:, :, None] * (w / Jp)[None, None, :]
-    mu, info = st.solve(dt, Jp_iter=Jp, Jp_old=np.ones(ncell), J=np.full(ncell, 2.0),
-                        Cinv_p=Cinv, cap=np.zeros(ncell), J0=1.0, mu_iter=np.zeros(ncell))
-    V = st.cell_measure
-    return np.sqrt(np.sum(V * (mu - u) ** 2) / V.sum()), info
 
 
 @pytest.mark.parametrize("dim, ns", [(2, (8, 16, 32)), (3, (4, 8, 16))])

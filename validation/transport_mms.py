@@ -1,0 +1,94 @@
+"""Manufactured-solution convergence of the solvent operator on quads and hexes.
+
+Steady ``Div(Mbar Grad mu) = f`` with ``mu = prod sin(pi x_i)`` (zero on the whole
+boundary = bath), ``Mbar = (1 + x0/2) K``, ``K = 1`` (scalar) or a full SPD tensor with
+off-diagonals (tangential flux swept to convergence).  Mbar is fed through the public
+``SolventTransport.solve`` exactly as the coupling driver would: J = 2 and
+``C'^{-1} = 2 Mbar / J'``, cap = 0, so the step's J' change balances the divergence.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+NAME = "transport_mms"
+DESCRIPTION = "solvent operator manufactured solutions: L2 error rate and error vs run time (quad/hex, scalar/tensor)"
+
+K0 = np.array([[2.0, 0.5, 0.3], [0.5, 1.0, 0.2], [0.3, 0.2, 1.5]])
+
+
+def box(n, dim):
+    """Unit square/cube of n^dim quads/hexes with xmin..zmax boundaries."""
+    import skfem
+
+    m = (skfem.MeshQuad if dim == 2 else skfem.MeshHex).init_tensor(*[np.linspace(0, 1, n + 1)] * dim)
+    bnd = {}
+    for d, c in enumerate("xyz"[:dim]):
+        bnd[f"{c}min"] = (lambda d: lambda x: np.isclose(x[d], 0))(d)
+        bnd[f"{c}max"] = (lambda d: lambda x: np.isclose(x[d], 1))(d)
+    return m.with_boundaries(bnd)
+
+
+def mms_error(n, dim, tensor, solver="lu"):
+    """L2 (volume-weighted, cell-centre) error of the manufactured solution; and the info."""
+    from splitgel.transport import SolventTransport
+
+    m = box(n, dim)
+    st = SolventTransport(m, list(m.boundaries), 0.0, 0.0, solver=solver)
+    x = np.asarray(st.view.fv.cellCenters)
+    K = K0[:dim, :dim] if tensor else np.eye(dim)
+    s, c = np.sin(np.pi * x), np.cos(np.pi * x)
+    u = np.prod(s, axis=0)
+    g = np.array([np.pi * c[i] * np.prod(np.delete(s, i, 0), axis=0) for i in range(dim)])
+    H = np.empty((dim, dim) + u.shape)
+    for i in range(dim):
+        for j in range(dim):
+            H[i, j] = (-np.pi**2 * u) if i == j else (np.pi**2 * c[i] * c[j] *
+                                                      np.prod(np.delete(s, [i, j], 0), axis=0))
+    w = 1 + 0.5 * x[0]
+    div = w * np.einsum("ij,ij...->...", K, H) + 0.5 * (K[0] @ g)
+    nc = st.view.ncells
+    dt = 1e-3
+    Jp = 1.0 + dt * div
+    Cinv = 2.0 * K[:, :, None] * (w / Jp)[None, None, :]
+    mu, info = st.solve(dt, Jp_iter=Jp, Jp_old=np.ones(nc), J=np.full(nc, 2.0), Cinv_p=Cinv,
+                        cap=np.zeros(nc), J0=1.0, mu_iter=np.zeros(nc))
+    V = st.cell_measure
+    return float(np.sqrt(np.sum(V * (mu - u) ** 2) / V.sum())), info
+
+
+def run(out: Path, quick: bool = False):
+    from splitgel.report import Report
+
+    sizes = {2: (8, 16, 32) if quick else (8, 16, 32, 64, 128),
+             3: (4, 8, 16) if quick else (4, 8, 16, 32)}
+    rows, rates = [], {}
+    for dim, ns in sizes.items():
+        for tensor in (False, True):
+            label = f"{'quad' if dim == 2 else 'hex'} {'tensor' if tensor else 'scalar'}"
+            errs = []
+            for n in ns:
+                t0 = time.perf_counter()
+                e, info = mms_error(n, dim, tensor)
+                wall = time.perf_counter() - t0
+                errs.append(e)
+                rate = float(np.log2(errs[-2] / e)) if len(errs) > 1 else float("nan")
+                rows.append({"series": label, "cells": n**dim, "error": e, "rate": rate,
+                             "sweeps": info.sweeps, "wall_time_s": wall})
+            rates[label] = np.log2(np.array(errs[:-1]) / errs[1:])
+    ok = all(abs(r[-1] - 2.0) < 0.1 for r in rates.values())
+    summary = ("L2 error of the cell-centred solvent operator against manufactured solutions; "
+               "observed rates (last refinement should be within 0.1 of 2): "
+               + "; ".join(f"{k}: {np.round(v, 3).tolist()}" for k, v in rates.items())
+               + ". The tensor case sweeps the explicit tangential flux to 1e-12 "
+               "(one LU factorisation reused across sweeps).")
+    return Report(NAME, rows, summary, bool(ok))
+
+
+if __name__ == "__main__":
+    import sys
+
+    print(run(Path("."), quick="--quick" in sys.argv).summary)
