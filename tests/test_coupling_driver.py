@@ -516,10 +516,6 @@ def test_heat_and_solvent_together_reach_the_bath_and_conserve_solvent():
     assert final.mass_error < 1e-9
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "OperatorSplit.at_equilibrium: with solvent and heat from an equilibrium state (mu_init == "
-    "mu_bath == 0, as run/transient.py builds it) the mu scale is max(|mu_bath - mu_init|, "
-    "1e-300), so |mu - mu_bath| < stop_tol * 1e-300 never holds and stop_tol is ignored"))
 def test_stop_tol_works_when_only_the_bath_temperature_jumps():
     n = 6
     ctl = StepControl(t_end=1e5, dt0=1e-4, dt_max=50.0, iterations=100, tol=1e-12, stop_tol=1e-4)
@@ -556,11 +552,6 @@ def _one_heating_step_residual(dt):
     return new.stats["mass_residual"], true, float(np.max(np.abs(extra_dt)))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "driver._fixed_stress, k == 0 with heat: resid = np.abs(raw) is taken before the thermal "
-    "term is subtracted, np.abs(np.abs(raw) - extra*dt) instead of np.abs(raw - extra*dt); "
-    "when heating (extra < 0) the reported residual is ~2|extra dt| instead of ~0, and when "
-    "raw < 0 < extra it can report convergence that did not happen"))
 def test_mass_residual_with_heat_is_the_signed_residual():
     reported, true, extra = _one_heating_step_residual(0.01)
     assert extra > 1e-4                           # the thermal term is not negligible
@@ -584,11 +575,6 @@ class ReversedThermalMechanics(ToyMechanics):
         return super().cell_fields(u, mu, T)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "same abs-before-subtract bug: cooling by 1e-4 K with a mechanics whose J moves against "
-    "law.dJ_dT gives raw residual = -extra*dt per cell; the driver computes "
-    "| |raw| - extra*dt | ~ 1e-12 < tol, accepts iteration 0, and the step's content change "
-    "(-9.3e-7) has the wrong sign against the inflow (+5.5e-11): mass_error = 1.0"))
 def test_false_convergence_with_heat_loses_solvent():
     n = 4
     dt = 1e-3

@@ -10,9 +10,10 @@ One time step ``n -> n+1`` of size ``dt`` (tbar):
        u^{k+1} = mechanics(mu^{k+1}, T^{n+1})
 
    with ``c = dJ/dmu`` at fixed (Ibar, sigma_m) as the stabiliser and ``J'^k`` the
-   mechanics' actual J'.  The iteration stops when ``max|mu^{k+1} - mu^k| < tol``;
-   at that point the discrete mass balance holds with the actual J, so solvent is
-   conserved to the tolerance.  ``iterations = 1`` is one-pass staggering;
+   mechanics' actual J'.  The iteration stops when the coupled mass residual
+   ``max|J'^{k+1} - J'^k - (c/J0)(mu^{k+1} - mu^k)| < tol`` (the mechanics' actual
+   change against the change the transport solve assumed); then the discrete mass
+   balance holds with the actual J, so solvent is conserved to the tolerance.  ``iterations = 1`` is one-pass staggering;
 3. heat without solvent (method 2, ``mu = 0``): mechanics at ``T^{n+1}``,
    iterated with the heat solve (its coefficients depend on J) to ``tol``.
 
@@ -75,9 +76,10 @@ class CoupledState:
 
     @property
     def mass_error(self) -> float:
-        """|content change - integrated inflow| / max(|content change|, tiny)."""
+        """|content change - integrated inflow| / |integrated inflow| (0 before anything moved)."""
         change = self.content - self.content0
-        return abs(change - self.inflow_integral) / max(abs(change), 1e-300)
+        scale = max(abs(change), abs(self.inflow_integral))
+        return abs(change - self.inflow_integral) / scale if scale > 1e-14 * abs(self.content0) else 0.0
 
     def arrays(self) -> dict:
         return {"u": self.u, "mu": self.mu, "T": self.T}
@@ -173,7 +175,8 @@ class OperatorSplit:
         tol = self.control.stop_tol
         ok = True
         if self.solvent is not None:
-            jump = max(abs(self.mu_bath - self.mu_init), 1e-300)
+            # with an equilibrium start and only T jumping, judge mu on an absolute kT scale
+            jump = abs(self.mu_bath - self.mu_init) or 1.0
             ok &= float(np.max(np.abs(state.mu - self.mu_bath))) < tol * jump
         if self.heat is not None and self.T_bath is not None:
             jump = max(abs(self.T_bath - self.T_init), 1e-300)
@@ -201,7 +204,10 @@ class OperatorSplit:
         inflow_integral = state.inflow_integral
         if self.solvent is not None:
             content = self.solvent.content(fields["Jp"])
-            inflow_integral += dt * self.solvent.inflow(mu, fields["J"], fields["Jp"], fields["Cinv_p"])
+            inflow = stats.get("inflow")
+            if inflow is None:
+                inflow = self.solvent.inflow(mu, fields["J"], fields["Jp"], fields["Cinv_p"])
+            inflow_integral += dt * inflow
         new = replace(state, t=state.t + dt, step=state.step + 1, u=u, mu=mu, T=T_new, fields=fields,
                       content=content, inflow_integral=inflow_integral, totals=totals)
         return new, stats
@@ -243,7 +249,7 @@ class OperatorSplit:
             # inside the spinodal the local capacity is negative; the stabiliser must stay positive
             cap = np.where(cap > 0, cap, np.abs(cap))
             t0 = time.perf_counter()
-            mu_new, _ = self.solvent.solve(dt, mu_k, fields_k["Jp"], fields_n["Jp"], fields_k["J"],
+            mu_new, info = self.solvent.solve(dt, mu_k, fields_k["Jp"], fields_n["Jp"], fields_k["J"],
                                            fields_k["Cinv_p"], cap, extra if k == 0 else None)
             totals["transport"] += time.perf_counter() - t0
             self._check_finite({"mu": mu_new}, state, dt)
@@ -251,13 +257,16 @@ class OperatorSplit:
             stats["fs_iterations"] = k + 1
             # coupled mass residual: the mechanics' actual change of J' against the change the
             # transport solve assumed through the capacity; zero at the fixed point
-            resid = np.abs(fields_new["Jp"] - fields_k["Jp"] - cap / self.J0 * (mu_new - mu_k))
+            resid = fields_new["Jp"] - fields_k["Jp"] - cap / self.J0 * (mu_new - mu_k)
             if extra is not None and k == 0:
-                resid = np.abs(resid - extra * dt)
+                resid = resid - extra * dt
+            resid = np.abs(resid)
             r = float(np.max(resid))
             mu_k, u_k, fields_k = mu_new, u_new, fields_new
             if c.iterations == 1 or r < c.tol:
                 stats["mass_residual"] = r
+                # the boundary flux of the solve itself: exactly the discrete balance's boundary term
+                stats["inflow"] = getattr(info, "inflow", None)
                 return u_k, mu_k, fields_k
         raise StepFailed(f"fixed-stress iterations did not converge in {c.iterations} "
                          f"(coupled mass residual {r:.3g} > tol {c.tol:g})",

@@ -59,11 +59,13 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "growth": (1.5, "step growth factor on easy steps"),
         "iterations": (30, "fixed-stress iterations per step at most (1 = one-pass staggering)"),
         "tol": (1e-8, "coupled residual tolerance of the fixed-stress iterations"),
-        "equilibrium_tol": (1e-4, "relative change of probe D's stretch that counts as equilibrium"),
+        "stop_tol": (1e-5, "stop once every transport field is within stop_tol of its bath value, relative "
+                           "to the initial jump (0: run to time.end)"),
     },
     "solver": {
         "linear": ("superlu", "mechanics linear solver by name"),
-        "newton_rtol": (1e-10, "Newton relative residual tolerance"),
+        "newton_rtol": (1e-12, "Newton residual tolerance relative to a unit stress; keep it well below "
+                               "time.tol times the drained stiffness, or small mu changes get no response"),
         "newton_maxit": (30, "Newton iterations at most"),
         "transport": ("lu", 'FiPy solver: "lu", "pcg" or "gmres"'),
         "transport_tol": (1e-10, "FiPy solver tolerance"),

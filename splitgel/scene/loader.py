@@ -190,8 +190,9 @@ def _check_values(doc: dict) -> None:
         ls = [st] * 3 if _is_number(st) else st
         if min(ls) <= 0 or ls[0] * ls[1] * ls[2] <= 1.0:
             raise InputError(f"initial.stretch = {st!r} gives J = l1 l2 l3 <= 1: the dry network is J = 1")
-    for key in ("end", "dt0", "dt_min", "dt_max", "tol", "equilibrium_tol"):
+    for key in ("end", "dt0", "dt_min", "dt_max", "tol"):
         _positive(doc, "time", key)
+    _positive(doc, "time", "stop_tol", strict=False)
     if time["growth"] < 1.0:
         raise InputError(f"time.growth must be >= 1, got {time['growth']}")
     if time["iterations"] < 1:
@@ -209,6 +210,8 @@ def _check_values(doc: dict) -> None:
             raise InputError(f"output.probes.{name} must be {dim} numbers (mesh coordinates), got {pt!r}")
     if not all(isinstance(f, str) for f in doc["bath"]["faces"]):
         raise InputError("bath.faces must be a list of boundary names")
+    if "diffusion" in phys and "mechanics" not in phys:
+        raise InputError('scene.physics: "diffusion" needs "mechanics" (the solvent content is carried by J)')
     transient = "diffusion" in phys or "heat" in phys
     if transient and not doc["bath"]["faces"]:
         raise InputError("a transient scene needs bath.faces: with no face in contact with the bath nothing happens")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import sys
 from pathlib import Path
 
 from ..errors import InputError
@@ -34,6 +35,8 @@ def discover(explicit: str | None = None) -> dict:
             continue
         spec = importlib.util.spec_from_file_location(f"splitgel_validation_{path.stem}", path)
         mod = importlib.util.module_from_spec(spec)
+        # dataclasses look their module up in sys.modules while the class is built
+        sys.modules[spec.name] = mod
         spec.loader.exec_module(mod)
         if hasattr(mod, "run"):
             cases[getattr(mod, "NAME", path.stem)] = mod

@@ -1,0 +1,184 @@
+"""Transient scenes: method 1, method 2, both at once, or heat alone.
+
+Builds only what ``scene.physics`` lists, drives it with
+:class:`~splitgel.coupling.OperatorSplit`, and turns the generator's states into
+history rows, XDMF frames, checkpoints and progress.  Ctrl-C and numerical
+failures keep what was computed: a checkpoint of the last accepted step and a
+summary saying how it ended.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from ..coupling import FrozenMechanics, OperatorSplit, StepControl
+from ..coupling.adapters import HeatAdapter, SolventAdapter
+from ..coupling.driver import CoupledState
+from ..errors import NumericalFailure
+from ..scene import gel_of
+from .directory import RunDirectory
+from .frames import FieldWriter
+from .setup import bath_jump_mu, build_mesh, containing_elements, initial_stretches, probe_points
+from .static import build_mechanics
+
+log = logging.getLogger(__name__)
+
+
+def _control(scene) -> StepControl:
+    t = scene["time"]
+    return StepControl(t_end=t["end"], dt0=t["dt0"], dt_min=t["dt_min"], dt_max=t["dt_max"],
+                       growth=t["growth"], iterations=t["iterations"], tol=t["tol"], stop_tol=t["stop_tol"])
+
+
+class TransientRun:
+    """Everything a transient scene builds, and the initial fields."""
+
+    def __init__(self, scene: dict):
+        from ..transport import HeatTransport, SolventTransport
+
+        self.scene = scene
+        phys = set(scene["scene"]["physics"])
+        self.gel = gel = gel_of(scene)
+        self.mesh = mesh = build_mesh(scene)
+        self.F0 = F0 = initial_stretches(scene, gel)
+        self.J0 = J0 = float(np.prod(F0))
+        ncells, dim = mesh.t.shape[1], mesh.p.shape[0]
+        self.ncells = ncells
+        T0, T1 = scene["initial"]["T"], scene["bath"]["T"]
+        mu_bath = scene["bath"]["mu"]
+        faces = scene["bath"]["faces"]
+        axisym = scene["scene"]["kind"] == "axisymmetric"
+        sv = scene["solver"]
+        self.has_mech, self.has_diff, self.has_heat = "mechanics" in phys, "diffusion" in phys, "heat" in phys
+        if self.has_mech:
+            self.mech = build_mechanics(scene, mesh, gel, F0)
+        else:
+            Ibar0 = float(np.sum(np.square(F0)) / J0 ** (2 / 3))
+            self.mech = FrozenMechanics(ncells, dim, J0, Ibar0)
+        # the gel's own temperature right after t = 0: the bath's if heat is instantaneous
+        T_gel = T0 if self.has_heat else T1
+        self.T_init = np.full(ncells, float(T_gel))
+        if self.has_diff:
+            mu_gel = bath_jump_mu(F0, T_gel, gel)
+            self.mu_init = np.full(ncells, mu_gel)
+            self.solvent = SolventAdapter(SolventTransport(mesh, faces, mu_bath, self.mu_init, axisymmetric=axisym,
+                                                           solver=sv["transport"], tol=sv["transport_tol"]), J0)
+        else:
+            mu_gel = mu_bath  # method 2: diffusion instantaneous, mu = bath everywhere
+            self.mu_init = np.full(ncells, float(mu_bath))
+            self.solvent = None
+        self.heat = None
+        if self.has_heat:
+            self.heat = HeatAdapter(HeatTransport(mesh, gel.D, T0=T0, bath_faces=faces, T_bath=T1,
+                                                  axisymmetric=axisym, solver=sv["transport"],
+                                                  tol=sv["transport_tol"]))
+        self.split = OperatorSplit(self.mech, gel, J0, solvent=self.solvent, heat=self.heat,
+                                   control=_control(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
+                                   T_init=T_gel if self.has_heat else T1)
+        self.points = probe_points(scene, mesh)
+        self.probe_cells = containing_elements(mesh, self.points)
+        self.time_scale_s = scene["scene"]["length_m"] ** 2 / gel.D
+
+    def initial_state(self) -> CoupledState:
+        u0 = None if self.has_mech else np.zeros(1)
+        return self.split.initial_state(u0, self.mu_init, self.T_init)
+
+    def state_from_checkpoint(self, arrays: dict, meta: dict) -> CoupledState:
+        u, mu, T = arrays["u"], arrays["mu"], arrays["T"]
+        fields = self.mech.cell_fields(u if self.has_mech else None, mu, T)
+        totals = dict(meta["totals"])
+        return CoupledState(t=meta["t"], dt=meta["dt"], step=meta["step"], u=u, mu=mu, T=T, fields=fields,
+                            content0=meta["content0"], content=meta["content"],
+                            inflow_integral=meta["inflow_integral"], totals=totals)
+
+    def row(self, state: CoupledState) -> dict:
+        f = state.fields
+        vol = self.mech.volume_ratio(state.u) if self.has_mech else 1.0
+        row = {"t_s": state.t * self.time_scale_s, "tbar": state.t, "dt": state.stats.get("dt", 0.0),
+               "volume_ratio": vol, "J_mean": float(np.mean(f["J"])),
+               "fs_iterations": state.stats.get("fs_iterations", 0),
+               "newton_iterations": state.stats.get("newton_iterations", 0)}
+        for name, cell in self.probe_cells.items():
+            row[f"{name}.stretch"] = float(f["J"][cell]) ** (1 / 3)
+            if self.has_heat:
+                row[f"{name}.T"] = float(state.T[cell])
+            if self.has_diff:
+                row[f"{name}.mu"] = float(state.mu[cell])
+        if self.has_diff:
+            row["mass_error"] = state.mass_error
+        return row
+
+
+def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
+    rd = RunDirectory(out, scene, resume=resume)
+    tr = TransientRun(scene)
+    outcfg = scene["output"]
+    if resume:
+        meta = rd.checkpoint_meta
+        state = tr.state_from_checkpoint(rd.read_checkpoint_state(), meta)
+        keep = meta.get("frames")
+        log.info("resuming from tbar = %.6g (step %d)", state.t, state.step)
+    else:
+        state, keep = tr.initial_state(), None
+    writer = FieldWriter(rd, tr.mesh, tr.mech if tr.has_mech else None, keep_frames=keep) \
+        if outcfg["xdmf"] else None
+    status, message, last = "ok", "", state
+
+    def checkpoint(s):
+        rd.write_checkpoint(s.arrays(), {**s.scalars(), "frames": writer.frames if writer else 0,
+                                         "wall_time_s": rd.elapsed()})
+
+    try:
+        first = True
+        for t, s in tr.split.run(state):
+            if first and resume:
+                first = False
+                continue  # the checkpointed state is already in history and fields
+            first = False
+            rd.history_row(tr.row(s))
+            if writer and (s.step % outcfg["every"] == 0 or s.t >= scene["time"]["end"] * (1 - 1e-12)):
+                writer.write(s.t, s.u, s.fields, s.mu, s.T)
+            last = s
+            if outcfg["checkpoint_every"] and s.step % outcfg["checkpoint_every"] == 0:
+                checkpoint(s)
+            progress.update(f"tbar = {s.t:.4g}  dt = {s.stats.get('dt', 0):.3g}  "
+                            f"fs {s.stats.get('fs_iterations', 0)}  newton {s.stats.get('newton_iterations', 0)}")
+        message = (f"reached equilibrium at tbar = {last.t:.6g}" if last.t < scene["time"]["end"] * (1 - 1e-12)
+                   else f"reached time.end = {scene['time']['end']:g}")
+    except NumericalFailure as exc:
+        status, message = "failed", f"{exc}; saved up to tbar = {last.t:.6g} (checkpoint, history, fields)"
+        log.error(message)
+    except KeyboardInterrupt:
+        status = "interrupted"
+        message = (f"interrupted at tbar = {last.t:.6g}; continue with: splitgel run SCENE --out {rd.path} "
+                   "--resume")
+    finally:
+        progress.done()
+        if last is not None:
+            checkpoint(last)
+        if writer and status != "ok" and (not writer.series.frames or writer.series.frames[-1][0] < last.t):
+            writer.write(last.t, last.u, last.fields, last.mu, last.T)
+        if writer:
+            writer.close()
+        rd.close()
+    for k in ("transport", "mechanics assembly", "mechanics solve"):
+        rd.timings[k] = last.totals[k]
+    probes = {name: {"stretch": float(last.fields["J"][c]) ** (1 / 3), "J": float(last.fields["J"][c]),
+                     **({"T": float(last.T[c])} if tr.has_heat else {}),
+                     **({"mu": float(last.mu[c])} if tr.has_diff else {})}
+              for name, c in tr.probe_cells.items()}
+    final = {"tbar": last.t, "t_s": last.t * tr.time_scale_s,
+             "volume_ratio": tr.mech.volume_ratio(last.u) if tr.has_mech else 1.0,
+             "J_mean": float(np.mean(last.fields["J"])), "T_mean": float(np.mean(last.T)),
+             "mu_mean": float(np.mean(last.mu))}
+    extra = {"F0": list(tr.F0), "totals": last.totals}
+    if tr.has_diff:
+        extra["mass_error"] = last.mass_error
+    summary = rd.write_summary(status, message, last.step, final, probes, **extra)
+    if outcfg["figures"]:
+        from .figures import history_figure
+
+        history_figure(rd)
+    return summary
