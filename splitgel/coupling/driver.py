@@ -51,7 +51,9 @@ class StepControl:
     iterations: int = 30
     tol: float = 1e-8
     stop_tol: float = 0.0
-    easy_iterations: int = 4
+    #: largest change of a transport field in one step, as a fraction of its initial jump;
+    #: the next step shrinks (or grows less) to keep it (DELTMX of ABAQUS' transient steps)
+    max_change: float = 0.05
 
 
 @dataclass
@@ -160,9 +162,13 @@ class OperatorSplit:
                         raise NumericalFailure(
                             f"time step fell below dt_min = {c.dt_min:g} at tbar = {state.t:.6g}: {fail} "
                             f"({', '.join(f'{k}={v}' for k, v in fail.where.items())})", where) from None
-            easy = stats["fs_iterations"] <= c.easy_iterations and stats["newton_iterations"] <= 6 * max(
-                1, stats["fs_iterations"])
-            new.dt = min(dt * c.growth, c.dt_max) if easy else dt
+            hard = stats["fs_iterations"] > max(4, c.iterations // 2)
+            factor = 1.0 if hard else c.growth
+            change = self._change(state, new)
+            if change > 0:
+                factor = min(factor, max(0.5, c.max_change / change))
+            new.dt = min(dt * factor, c.dt_max)
+            stats["change"] = change
             new.stats = {**stats, "dt": dt}
             for k in ("fs_iterations", "newton_iterations"):
                 new.totals[k] += stats[k]
@@ -170,6 +176,15 @@ class OperatorSplit:
             new.totals["dt_max_used"] = max(new.totals["dt_max_used"], dt)
             state = new
             yield state.t, state
+
+    def _change(self, old: CoupledState, new: CoupledState) -> float:
+        """Largest change of mu or T in the step, relative to its initial jump."""
+        out = 0.0
+        if self.solvent is not None and self.mu_bath != self.mu_init:
+            out = max(out, float(np.max(np.abs(new.mu - old.mu))) / abs(self.mu_bath - self.mu_init))
+        if self.heat is not None and self.T_bath is not None and self.T_bath != self.T_init:
+            out = max(out, float(np.max(np.abs(new.T - old.T))) / abs(self.T_bath - self.T_init))
+        return out
 
     def at_equilibrium(self, state: CoupledState) -> bool:
         tol = self.control.stop_tol

@@ -29,7 +29,7 @@ log = logging.getLogger(__name__)
 def _control(scene) -> StepControl:
     t = scene["time"]
     return StepControl(t_end=t["end"], dt0=t["dt0"], dt_min=t["dt_min"], dt_max=t["dt_max"],
-                       growth=t["growth"], iterations=t["iterations"], tol=t["tol"], stop_tol=t["stop_tol"])
+                       growth=t["growth"], max_change=t["max_change"], iterations=t["iterations"], tol=t["tol"], stop_tol=t["stop_tol"])
 
 
 class TransientRun:

@@ -57,6 +57,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "dt_min": (1e-12, "smallest step before the run stops with a diagnosis"),
         "dt_max": (0.05, "largest step (tbar)"),
         "growth": (1.5, "step growth factor on easy steps"),
+        "max_change": (0.05, "largest change of mu (or T) in one step as a fraction of the initial jump; "
+                             "later steps are sized to keep it"),
         "iterations": (30, "fixed-stress iterations per step at most (1 = one-pass staggering)"),
         "tol": (1e-8, "coupled residual tolerance of the fixed-stress iterations"),
         "stop_tol": (1e-5, "stop once every transport field is within stop_tol of its bath value, relative "

@@ -190,7 +190,7 @@ def _check_values(doc: dict) -> None:
         ls = [st] * 3 if _is_number(st) else st
         if min(ls) <= 0 or ls[0] * ls[1] * ls[2] <= 1.0:
             raise InputError(f"initial.stretch = {st!r} gives J = l1 l2 l3 <= 1: the dry network is J = 1")
-    for key in ("end", "dt0", "dt_min", "dt_max", "tol"):
+    for key in ("end", "dt0", "dt_min", "dt_max", "tol", "max_change"):
         _positive(doc, "time", key)
     _positive(doc, "time", "stop_tol", strict=False)
     if time["growth"] < 1.0:
