@@ -87,9 +87,10 @@ def run(out: Path, quick: bool = False):
         for solver in SOLVERS:
             for op in ("solvent", "solvent sheared", "heat"):
                 if op == "heat":
-                    t, info = time_heat(n, solver)
+                    t, info = time_heat(n, solver, repeats=1 if n > 16 else 3)
                 else:
-                    t, info = time_solvent(n, solver, sheared=(op == "solvent sheared"))
+                    t, info = time_solvent(n, solver, sheared=(op == "solvent sheared"),
+                                           repeats=1 if n > 16 else 3)
                 rows.append({"cells": n**3, "operator": op, "solver": solver, "time_per_step_s": t,
                              "sweeps": info.sweeps, "picard": getattr(info, "picard", 1),
                              "linear_iterations": info.linear_iterations})

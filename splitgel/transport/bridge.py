@@ -235,16 +235,18 @@ class MeshView:
 
 def _harmonic(Ka, Kb):
     """Matrix harmonic mean of stacked SPD matrices, exact where they are equal."""
-    same = np.all(np.isclose(Ka, Kb, rtol=0, atol=0), axis=(1, 2))
+    same = np.all(Ka == Kb, axis=(1, 2))
     out = Ka.copy()
     idx = ~same
     if np.any(idx):
         # A zero (dry, non-conducting) cell makes the face closed: guard the inverse.
-        da = np.abs(np.linalg.det(Ka[idx])); db = np.abs(np.linalg.det(Kb[idx]))
+        da = np.abs(np.linalg.det(Ka[idx]))
+        db = np.abs(np.linalg.det(Kb[idx]))
         ok = (da > 0) & (db > 0)
         sub = np.zeros_like(Ka[idx])
         if np.any(ok):
-            Ia = np.linalg.inv(Ka[idx][ok]); Ib = np.linalg.inv(Kb[idx][ok])
-            sub[ok] = np.linalg.inv(0.5 * (Ia + Ib))
+            inv_a = np.linalg.inv(Ka[idx][ok])
+            inv_b = np.linalg.inv(Kb[idx][ok])
+            sub[ok] = np.linalg.inv(0.5 * (inv_a + inv_b))
         out[idx] = sub
     return out

@@ -199,6 +199,25 @@ class FVOperator:
         info.wall_time_s = time.perf_counter() - t0
         return info
 
+    def _sweep_solver(self, A):
+        import scipy.sparse.linalg as sla
+
+        kind = type(self.solver).__name__
+        if "LU" in kind:
+            lu = sla.splu(A.tocsc())
+            return lambda b, x0: lu.solve(b)
+        dinv = 1.0 / A.diagonal()
+        M = sla.LinearOperator(A.shape, matvec=lambda x: dinv * x)
+        krylov = sla.cg if "CG" in kind else sla.gmres
+
+        def solve(b, x0):
+            x, code = krylov(A, b, x0=x0, rtol=self.tol, atol=0.0, M=M, maxiter=5000)
+            if code != 0:
+                _log.warning("%s: tangential Krylov sweep did not converge (code %s)", self.name, code)
+            return x
+
+        return solve
+
     def _check(self, where, sweep):
         u = np.asarray(self.var.value)
         if not np.all(np.isfinite(u)):
@@ -212,17 +231,17 @@ class FVOperator:
         Only the right-hand side changes between sweeps (by the tangential source), so
         re-assembling and re-factorising in FiPy for each sweep (what ``eq.sweep`` does)
         would repeat the same LU 10-30 times.  The first solve above used the configured
-        solver; the sweeps reuse one SuperLU factorisation of the same matrix.
+        solver; with LU the sweeps reuse one SuperLU factorisation of the same matrix,
+        with a Krylov solver they run scipy's CG/GMRES (Jacobi) warm-started from the
+        previous sweep.
         """
-        from scipy.sparse.linalg import splu
-
         A = eq.matrix.matrix
         b_fixed = np.asarray(eq.RHSvector) - t_int
-        lu = splu(A.tocsc())
+        solve = self._sweep_solver(A)
         u = np.array(self.var.value)
         for k in range(2, self.max_sweeps + 1):
             t_int = self._scatter(self._tangential_flux(Kf, u))
-            u_new = lu.solve(b_fixed + t_int)
+            u_new = solve(b_fixed + t_int, u)
             info.change = float(np.max(np.abs(u_new - u)))
             info.sweeps = k
             u = u_new
