@@ -18,6 +18,7 @@ COMMANDS = {
     "run": "run",
     "equilibrium": "equilibrium",
     "validate": "validate",
+    "demo": "demo",
 }
 
 

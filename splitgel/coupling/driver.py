@@ -124,10 +124,15 @@ class OperatorSplit:
     """
 
     def __init__(self, mechanics, gel: Gel, J0: float, solvent=None, heat=None,
-                 control: StepControl = StepControl(), mu_bath=0.0, T_bath=None, mu_init=0.0, T_init=None):
+                 control: StepControl = StepControl(), mu_bath=0.0, T_bath=None, mu_init=0.0, T_init=None,
+                 mu_scale=None, T_scale=None):
         self.mech, self.gel, self.J0 = mechanics, gel, J0
         self.solvent, self.heat, self.control = solvent, heat, control
         self.mu_bath, self.T_bath, self.mu_init, self.T_init = mu_bath, T_bath, mu_init, T_init
+        # the size of the disturbance each field undergoes, for the step-size and stop criteria
+        self.mu_scale = mu_scale if mu_scale is not None else abs(mu_bath - mu_init)
+        self.T_scale = T_scale if T_scale is not None else (
+            abs(T_bath - T_init) if T_bath is not None and T_init is not None else 0.0)
 
     # -- the generator -------------------------------------------------------
     def initial_state(self, u0, mu0, T0) -> CoupledState:
@@ -151,7 +156,13 @@ class OperatorSplit:
             dt = min(state.dt, c.dt_max, c.t_end - state.t)
             while True:
                 try:
-                    new, stats = self.step(state, dt)
+                    try:
+                        with np.errstate(over="raise", invalid="raise", divide="raise"):
+                            new, stats = self.step(state, dt)
+                    except (ArithmeticError, RuntimeError, np.linalg.LinAlgError) as exc:
+                        if isinstance(exc, NumericalFailure):
+                            raise StepFailed(str(exc), exc.where) from None
+                        raise StepFailed(f"{type(exc).__name__}: {exc}") from None
                     break
                 except StepFailed as fail:
                     state.totals["cutbacks"] += 1
@@ -167,7 +178,7 @@ class OperatorSplit:
             change = self._change(state, new)
             if change > 0:
                 factor = min(factor, max(0.5, c.max_change / change))
-            new.dt = min(dt * factor, c.dt_max)
+            new.dt = min(max(dt * factor, c.dt_min), c.dt_max)
             stats["change"] = change
             new.stats = {**stats, "dt": dt}
             for k in ("fs_iterations", "newton_iterations"):
@@ -180,10 +191,10 @@ class OperatorSplit:
     def _change(self, old: CoupledState, new: CoupledState) -> float:
         """Largest change of mu or T in the step, relative to its initial jump."""
         out = 0.0
-        if self.solvent is not None and self.mu_bath != self.mu_init:
-            out = max(out, float(np.max(np.abs(new.mu - old.mu))) / abs(self.mu_bath - self.mu_init))
-        if self.heat is not None and self.T_bath is not None and self.T_bath != self.T_init:
-            out = max(out, float(np.max(np.abs(new.T - old.T))) / abs(self.T_bath - self.T_init))
+        if self.solvent is not None and self.mu_scale > 0:
+            out = max(out, float(np.max(np.abs(new.mu - old.mu))) / self.mu_scale)
+        if self.heat is not None and self.T_scale > 0:
+            out = max(out, float(np.max(np.abs(new.T - old.T))) / self.T_scale)
         return out
 
     def at_equilibrium(self, state: CoupledState) -> bool:
@@ -191,11 +202,9 @@ class OperatorSplit:
         ok = True
         if self.solvent is not None:
             # with an equilibrium start and only T jumping, judge mu on an absolute kT scale
-            jump = abs(self.mu_bath - self.mu_init) or 1.0
-            ok &= float(np.max(np.abs(state.mu - self.mu_bath))) < tol * jump
+            ok &= float(np.max(np.abs(state.mu - self.mu_bath))) < tol * (self.mu_scale or 1.0)
         if self.heat is not None and self.T_bath is not None:
-            jump = max(abs(self.T_bath - self.T_init), 1e-300)
-            ok &= float(np.max(np.abs(state.T - self.T_bath))) < tol * jump
+            ok &= float(np.max(np.abs(state.T - self.T_bath))) < tol * (self.T_scale or 1.0)
         return ok
 
     # -- one step ------------------------------------------------------------

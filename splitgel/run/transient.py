@@ -76,7 +76,9 @@ class TransientRun:
                                                   tol=sv["transport_tol"]))
         self.split = OperatorSplit(self.mech, gel, J0, solvent=self.solvent, heat=self.heat,
                                    control=_control(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
-                                   T_init=T_gel if self.has_heat else T1)
+                                   T_init=T_gel if self.has_heat else T1,
+                                   mu_scale=max(abs(mu_bath - mu_gel), abs(mu_bath - bath_jump_mu(F0, T1, gel))),
+                                   T_scale=abs(T1 - T0))
         self.points = probe_points(scene, mesh)
         self.probe_cells = containing_elements(mesh, self.points)
         self.time_scale_s = scene["scene"]["length_m"] ** 2 / gel.D

@@ -1,0 +1,28 @@
+"""``splitgel demo [--out DIR]``: the cube heat-vs-diffusion comparison at a small size."""
+
+from __future__ import annotations
+
+
+def add_parser(sub):
+    p = sub.add_parser("demo", help="cube timescale comparison (method 1 vs method 2) at a small size")
+    p.add_argument("--out", default="splitgel-demo", help="output folder")
+    p.add_argument("--cells", type=int, default=4, help="cells per edge of the eighth cube")
+    p.add_argument("--order", type=int, default=1, choices=(1, 2), help="displacement order")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    return p
+
+
+def main(args) -> int:
+    from ..errors import InputError
+    from ..timescale import compare
+
+    if args.cells < 1:
+        raise InputError("--cells must be a positive integer")
+    result = compare(args.out, cells=(args.cells,) * 3, order=args.order, quiet=args.quiet)
+    for r in result["rows"]:
+        t = "not reached" if r["t_swell_tbar"] is None else f"{r['t_swell_tbar']:.4g} ({r['t_swell_s']:.4g} s)"
+        print(f"{r['run']:9s} swelling time tbar = {t}; D stretch {r['D_final_stretch']:.6f} "
+              f"(analytic {r['analytic_stretch']:.6f}); {r['wall_time_s']:.1f} s wall")
+    print(result["sentence"])
+    print(f"table, plots and runs in {args.out}/")
+    return 0
