@@ -160,7 +160,7 @@ def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
         progress.done()
         if last is not None:
             checkpoint(last)
-        if writer and status != "ok" and (not writer.series.frames or writer.series.frames[-1][0] < last.t):
+        if writer and (not writer.series.frames or writer.series.frames[-1][0] < last.t):
             writer.write(last.t, last.u, last.fields, last.mu, last.T)
         if writer:
             writer.close()

@@ -1,0 +1,101 @@
+"""Transient scenes end to end: run directory contents, analytic end state, kill and resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import meshio
+import numpy as np
+import pytest
+
+from splitgel.cli import main
+from splitgel.run.figures import read_history
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["mesh.cells=[2, 2, 2]", "mesh.order=1"]
+
+
+def run(scene, out, *sets):
+    args = ["run", str(ROOT / "studies" / scene), "--out", str(out), "--quiet"]
+    for s in (*SMALL, *sets):
+        args += ["--set", s]
+    return main(args)
+
+
+def test_method2_cube_reaches_the_analytic_283K_state(tmp_path):
+    assert run("cube_method2.toml", tmp_path) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "ok" and "equilibrium" in s["message"]
+    # free-swelling stretch at 283 K, Nv = 0.01 (MODEL.md section 5)
+    for p in "ABCD":
+        assert s["probes"][p]["stretch"] == pytest.approx(3.067311, abs=2e-6)
+        assert s["probes"][p]["T"] == pytest.approx(283.0, abs=1e-3)
+    assert s["final"]["volume_ratio"] == pytest.approx((3.067311 / 2.200703) ** 3, rel=1e-5)
+    assert set(s["timings"]) == {"transport", "mechanics assembly", "mechanics solve", "other"}
+    h = read_history(tmp_path / "history.csv")
+    for col in ("t_s", "tbar", "dt", "volume_ratio", "A.stretch", "D.stretch", "D.T"):
+        assert col in h
+    # cooling: every probe's temperature falls monotonically, never below the bath
+    assert np.all(np.diff(h["D.T"]) <= 1e-9) and h["D.T"].min() >= 283.0 - 1e-9
+    assert (tmp_path / "figures" / "history.png").exists()
+    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "fields.xdmf")) as reader:
+        points, cells = reader.read_points_cells()
+        t, pd, cd = reader.read_data(reader.num_steps - 1)
+    assert pd["displacement"].shape == (len(points), 3)
+    assert np.allclose(cd["J"][0], s["final"]["J_mean"], rtol=1e-6)
+
+
+def test_method1_cube_conserves_solvent(tmp_path):
+    assert run("cube_method1.toml", tmp_path, "time.end=0.5") == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["mass_error"] < 1e-6
+    h = read_history(tmp_path / "history.csv")
+    # the corner swells first; the centre last (diffusion from the outer faces)
+    assert h["A.stretch"][-1] > h["D.stretch"][-1] > 2.2007
+    assert h["D.mu"][0] == pytest.approx(-0.0160537, abs=1e-7)
+
+
+def test_bad_scene_gives_exit_2(tmp_path, capsys):
+    assert run("cube_method1.toml", tmp_path, "material.Nv=-1") == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "material.Nv must be positive" in err
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "splitgel", *args]
+
+
+def test_sigkill_then_resume_gives_the_same_run(tmp_path):
+    scene = str(ROOT / "studies" / "cube_method2.toml")
+    sets = []
+    for s in (*SMALL, "output.checkpoint_every=5", "time.stop_tol=0", "time.end=0.05"):
+        sets += ["--set", s]
+    ref = tmp_path / "ref"
+    subprocess.run(_cli("run", scene, "--out", str(ref), "--quiet", *sets), check=True, capture_output=True)
+
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen(_cli("run", scene, "--out", str(cut), "--quiet", *sets),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    meta = cut / "checkpoint" / "meta.json"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if meta.exists() and json.loads(meta.read_text())["step"] >= 10:
+            break
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (cut / "summary.json").exists(), "the run finished before it could be killed"
+    done = subprocess.run(_cli("run", scene, "--out", str(cut), "--resume", "--quiet", *sets),
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    a, b = read_history(ref / "history.csv"), read_history(cut / "history.csv")
+    assert len(a["tbar"]) == len(b["tbar"])
+    for col in a:
+        np.testing.assert_allclose(b[col], a[col], rtol=1e-9, atol=1e-12, err_msg=col)
+    sa, sb = (json.loads((d / "summary.json").read_text()) for d in (ref, cut))
+    for p in "ABCD":
+        assert sb["probes"][p]["stretch"] == pytest.approx(sa["probes"][p]["stretch"], rel=1e-10)
