@@ -6,7 +6,7 @@ from __future__ import annotations
 def add_parser(sub):
     p = sub.add_parser("demo", help="cube timescale comparison (method 1 vs method 2) at a small size")
     p.add_argument("--out", default="splitgel-demo", help="output folder")
-    p.add_argument("--cells", type=int, default=4, help="cells per edge of the eighth cube")
+    p.add_argument("--cells", type=int, default=3, help="cells per edge of the eighth cube")
     p.add_argument("--order", type=int, default=1, choices=(1, 2), help="displacement order")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     return p
