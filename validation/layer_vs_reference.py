@@ -150,13 +150,15 @@ def run_case(method: str, N: int, order: int = 2, max_change: float = 0.05, iter
 
 def _plan(quick: bool):
     """(method, series, kwargs) of every run."""
-    if quick:
-        return [("method1", "method1 Q2 h-refinement", dict(N=4)),
-                ("method1", "method1 Q2 h-refinement", dict(N=8)),
-                ("method1", "method1 one-pass", dict(N=8, iterations=1)),
-                ("method2", "method2 Q2 h-refinement", dict(N=4)),
-                ("method2", "method2 Q2 h-refinement", dict(N=8)),
-                ("method2", "method2 one-pass", dict(N=8, iterations=1))]
+    if quick:  # coarse, loose: ~1 min on 2 cores (FiPy's per-solve overhead dominates)
+        q1 = dict(tol=1e-7, dt_max=10.0)
+        q2 = dict(tol=1e-5)
+        return [("method1", "method1 Q2 h-refinement", dict(N=2, **q1)),
+                ("method1", "method1 Q2 h-refinement", dict(N=4, **q1)),
+                ("method1", "method1 one-pass", dict(N=4, iterations=1, **q1)),
+                ("method2", "method2 Q2 h-refinement", dict(N=2, max_change=0.02, **q2)),
+                ("method2", "method2 Q2 h-refinement", dict(N=4, max_change=0.02, **q2)),
+                ("method2", "method2 one-pass", dict(N=4, max_change=0.02, iterations=1))]
     plan = []
     for m, fine_dt in (("method1", 0.01), ("method2", 0.01)):
         for order in (2, 1):
