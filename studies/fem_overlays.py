@@ -29,9 +29,13 @@ Maths checked (MODEL.md sections 5 and 8, Nv = 0.01, PNIPAM chi, mu = 0):
   2. What does the mechanics do if one nevertheless starts from ``l_f(T) 1`` and ramps
      the held stretch from l_f to lam0 at fixed T (:func:`uhyper_start`)?  It is solved
      with Newton in stretch increments.  The outcome is measured and reported as it is
-     (the returned dict and ``uhyper_contrast.md``): a homogeneous block can be driven
-     there, so the limitation is one of the reference state (the stress-free state the
-     element is defined in), not of reachability of the final state in this FEM.
+     (the returned dict and ``uhyper_contrast.md``).  Measured: it converges to the
+     analytic uniaxial state in every case tried (lam0 = 1 and 2, at 283 K and 310 K) --
+     a homogeneous block can be squeezed from l_f to lam0 at fixed mu.  So in this FEM the
+     UHYPER limitation is one of the *reference state* (no stress-free isotropic state
+     equals the constrained one: lam0 = 1 never, lam0 = 2 only at 304.5930 K, from where
+     heating stops at the swollen fold 306.088 K and the collapsed branch above the
+     transition cannot be started), not a Newton failure in reaching the final state.
 """
 
 from __future__ import annotations
@@ -76,15 +80,18 @@ def _measure(mech, u, T, gel):
             "s33": float(mech._mean(sig[2, 2]).mean())}
 
 
-def fem_path(gel, case, start, targets, cells=2, lam0=None):
-    """Continuation from ``start`` through ``targets``: (points, stop_T or None, message)."""
+def fem_path(gel, case, start, targets, cells=2, lam0=None, F0=None):
+    """Continuation from ``start`` through ``targets``: (points, stop_T or None, message).
+
+    ``F0`` overrides the (analytic, stress-free) initial stretch of the uniaxial case.
+    """
     mesh = box((1.0, 1.0, 1.0), (cells,) * 3)
     if case == "free":
         l = free_state(gel, start).stretch
         F0, bcs = (l, l, l), {"xmin": "symmetry", "ymin": "symmetry", "zmin": "symmetry"}
     else:
         l = uniaxial_state(gel, lam0, start).extra["lateral_stretch"]
-        F0 = (l, l, lam0)
+        F0 = (l, l, lam0) if F0 is None else F0
         bcs = {"xmin": "symmetry", "ymin": "symmetry", "zmin": "roller", "zmax": ("stretch", 2, lam0)}
     mech = GelMechanics(mesh, gel, F0=F0, kind="3d", order=1, bcs=bcs, T_ref=start)
     pts, stop, msg = [], None, "reached the end of the path"
@@ -151,6 +158,39 @@ def uhyper_start(lam0, T, gel, steps=20):
     out["message"] = (f"isotropic stress-free reference at l3 = {lam0:g} {ok}; ramping l3 from "
                       f"{l_iso:.4g} to {lam0:g} at {T:g} K converged (J = {m['J']:.6g}), "
                       "the element's reference is then a stressed state, not UHYPER's stress-free one")
+    return out
+
+
+def uhyper_reference_T(lam0, gel):
+    """The T at which the isotropic free state has stretch lam0 (UHYPER's only stress-free start), or None.
+
+    ``J = lam0^3``; for ``J <= 1`` (lam0 <= 1) there is none: J = 1 is the dry network.
+    """
+    J = lam0**3
+    if J <= 1.0:
+        return None
+    T = float(free_swelling(gel).temperature(J))
+    return T if np.isfinite(T) else None
+
+
+def uhyper_sweeps(gel, lam0, cells=1, step=2.5):
+    """From UHYPER's stress-free isotropic reference ``F0 = lam0 1`` at ``uhyper_reference_T``
+    (held stretch lam0 = no imposed deformation), sweep to 310 K and to 283 K.
+
+    Returns None when no such reference exists (lam0 <= 1), else a dict with the stop
+    temperatures (None if the end was reached) and the max relative error of the lateral
+    stretch against the analytic uniaxial curve.
+    """
+    Ts = uhyper_reference_T(lam0, gel)
+    if Ts is None:
+        return None
+    out = {"T_ref": Ts}
+    eq = uniaxial(gel, lam0)
+    for name, end in (("heating", T_HI), ("cooling", T_LO)):
+        tg = [t for t in _grid(Ts, end, step)]
+        pts, stop, msg = fem_path(gel, "uniaxial", Ts, tg, cells, lam0=lam0, F0=(lam0,) * 3)
+        out[name] = {"stop_T": stop, "reached": pts[-1]["T"], "max_rel_err_lateral": _errors(pts, eq, True)[0],
+                     "message": msg}
     return out
 
 
@@ -240,6 +280,24 @@ def main(out_dir, cells=2, step=2.5) -> dict:
     for r in rows:
         lines.append(f"| {r['case']} | {r['uhyper_reference']} | {r['uhyper_ramp']} | {r['umat']} |")
     lines += [""] + [f"- {r['case']}: {r['uhyper']['message']}" for r in rows]
+    (out_dir / "uhyper_contrast.md").write_text("\n".join(lines) + "\n")
+    lines += ["", "UHYPER's own start (stress-free isotropic reference equal to the constrained state, "
+              "F0 = lam0 1, J = lam0^3):"]
+    res["uhyper_reference"] = {}
+    for lam0 in LAM0S:
+        sw = uhyper_sweeps(gel, lam0, cells=1)
+        res["uhyper_reference"][f"lam0={lam0:g}"] = sw
+        if sw is None:
+            lines.append(f"- lam0 = {lam0:g}: impossible at every T: J = lam0^3 = {lam0**3:g} is the dry "
+                         "network (m1 -> -inf), no free-swelling state has it.")
+        else:
+            h, c = sw["heating"], sw["cooling"]
+            lines.append(
+                f"- lam0 = {lam0:g}: reference exists only at T = {sw['T_ref']:.4f} K (swollen branch). "
+                f"Heating from it stops at {h['reached']:.4f} K (the swollen-branch fold, analytic 306.0883 K); "
+                f"cooling reaches {c['reached']:g} K. Above the transition (T > 305.8051 K) the only "
+                "isotropic free state is collapsed (l_f = 1.0999 at 310 K), so no reference at stretch 2 "
+                "exists there and the collapsed branch cannot be started.")
     (out_dir / "uhyper_contrast.md").write_text("\n".join(lines) + "\n")
     res["uhyper_table"] = [{k: v for k, v in r.items() if k != "uhyper"} for r in rows]
     res["uhyper_md"] = str(out_dir / "uhyper_contrast.md")
