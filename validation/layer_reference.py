@@ -48,9 +48,13 @@ class LayerHistory:
     wall_time_s: float
     cells: int
 
-    def fraction_time(self, frac: float) -> float:
-        """tbar at which the thickness has made ``frac`` of its total change (interpolated)."""
-        h0, h1 = self.thickness[0], self.thickness[-1]
+    def fraction_time(self, frac: float, final: float | None = None) -> float:
+        """tbar at which the thickness has made ``frac`` of its change to ``final`` (interpolated).
+
+        ``final`` defaults to the last sample, which is the equilibrium only if the
+        run was long enough: pass the analytic final thickness when it is known.
+        """
+        h0, h1 = self.thickness[0], (self.thickness[-1] if final is None else final)
         s = (self.thickness - h0) / (h1 - h0)
         k = int(np.argmax(s >= frac))
         if k == 0:
@@ -125,7 +129,7 @@ def method1(gel: Gel, T0=303.0, T1=283.0, mu_bath=0.0, cells=400, t_end=20.0, rt
     # mu starts at mu0, i.e. J = J0: a consistent start (the jump is at the boundary)
     assert abs(layer_J(mu0, T1, l0, gel, J0) - J0) < 1e-9 * J0
     sparsity = diags([1.0, 1.0, 1.0], [-1, 0, 1], shape=(n, n))
-    t_eval = np.concatenate([[0.0], np.logspace(-8, np.log10(t_end), samples)])
+    t_eval = np.minimum(np.concatenate([[0.0], np.logspace(-8, np.log10(t_end), samples)]), t_end)
     sol = solve_ivp(rhs, (0.0, t_end), y0, method="BDF", t_eval=t_eval, rtol=rtol, atol=rtol * 1e-2,
                     jac_sparsity=sparsity, first_step=1e-12)
     if not sol.success:
@@ -164,7 +168,7 @@ def method2(gel: Gel, T0=303.0, T1=283.0, cells=400, t_end=1.0, rtol=1e-9, sampl
         return -(flux[1:] - flux[:-1]) / dz / cap
 
     sparsity = diags([1.0, 1.0, 1.0], [-1, 0, 1], shape=(n, n))
-    t_eval = np.concatenate([[0.0], np.logspace(-9, np.log10(t_end), samples)])
+    t_eval = np.minimum(np.concatenate([[0.0], np.logspace(-9, np.log10(t_end), samples)]), t_end)
     sol = solve_ivp(rhs, (0.0, t_end), np.full(n, T0), method="BDF", t_eval=t_eval, rtol=rtol,
                     atol=rtol * 1e-2, jac_sparsity=sparsity, first_step=1e-13)
     if not sol.success:
