@@ -23,6 +23,7 @@ at any T.  Those pieces are the *branches*; stability is constant on each.
 
 from __future__ import annotations
 
+import abc
 import logging
 import math
 from dataclasses import dataclass, field
@@ -138,29 +139,23 @@ class Branch:
     extra: dict
 
 
-def check_temperature(T, name="T") -> float:
-    """``T`` as a float, or :class:`InputError` unless positive and finite."""
-    try:
-        value = float(T)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a positive finite temperature in K, got {T!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise InputError(f"{name} must be a positive finite temperature in K, got {T!r}")
-    return value
-
-
-def check_positive(value, name) -> float:
+def check_positive(value, name, what="number") -> float:
     """``value`` as a float, or :class:`InputError` unless positive and finite."""
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise InputError(f"{name} must be a positive finite number, got {value!r}") from None
+        v = math.nan
     if not (math.isfinite(v) and v > 0):
-        raise InputError(f"{name} must be a positive finite number, got {value!r}")
+        raise InputError(f"{name} must be a positive finite {what}, got {value!r}")
     return v
 
 
-class HomogeneousEquilibrium:
+def check_temperature(T, name="T") -> float:
+    """``T`` as a float, or :class:`InputError` unless positive and finite."""
+    return check_positive(T, name, what="temperature in K")
+
+
+class HomogeneousEquilibrium(abc.ABC):
     """Equilibria of one homogeneous case; subclasses supply the elastic term.
 
     Subclasses implement :meth:`elastic` (the network's contribution to mu along the
@@ -204,9 +199,9 @@ class HomogeneousEquilibrium:
         self._grid = np.unique(np.concatenate([u, self._breaks]))
 
     # --- the case's contribution -------------------------------------------------
+    @abc.abstractmethod
     def elastic(self, J):
         """Network part of mu along the path and its J-derivative, ``(e, de/dJ)``."""
-        raise NotImplementedError
 
     def derived(self, J) -> dict:
         """Case-specific quantities at swelling ratio ``J`` (arrays)."""

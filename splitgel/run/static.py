@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import time
 
 import numpy as np
 
@@ -46,7 +45,6 @@ def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
     try:
         gen = sweep(mech, targets, param=param, mu=mu0, T=T0, start=T0 if param == "T" else mu0)
         for value, res in gen:
-            t0 = time.perf_counter()
             T = value if param == "T" else T0
             mu = value if param == "mu" else mu0
             rd.timings["mechanics assembly"] += res.time_assembly
@@ -66,7 +64,6 @@ def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
             steps += 1
             final = {"volume_ratio": row["volume_ratio"], "J_mean": row["J_mean"], param: value}
             progress.update(f"{param} = {value:.6g}  ({steps}/{len(targets)})  newton {res.iterations}")
-            rd.timings["other"] += time.perf_counter() - t0
     except ContinuationStopped as stop:
         status = "failed"
         message = f"continuation stopped: {stop}"
