@@ -91,7 +91,19 @@ def compare(out, cells=(4, 4, 4), order=1, tol=0.01, extra=(), quiet=True) -> di
     (out / "timescale.json").write_text(json.dumps(result, indent=1))
     _table(out, result)
     _plots(out, histories, rows)
+    _snapshots(out)
     return result
+
+
+def _snapshots(out):
+    """Figs. 7-8: deformed outer faces coloured by |u| at four times, for both methods."""
+    from .snapshots import snapshot_figure
+
+    for fig, (label, name) in zip(("fig7", "fig8"), RUNS[:2]):
+        xdmf = out / name.removesuffix(".toml") / "fields.xdmf"
+        if xdmf.exists():
+            snapshot_figure(xdmf, out / "figures" / f"{fig}_{label.replace(' ', '')}_snapshots.png",
+                            title=f"{label}: displacement magnitude")
 
 
 def _table(out, result):
