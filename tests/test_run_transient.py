@@ -99,3 +99,32 @@ def test_sigkill_then_resume_gives_the_same_run(tmp_path):
     sa, sb = (json.loads((d / "summary.json").read_text()) for d in (ref, cut))
     for p in "ABCD":
         assert sb["probes"][p]["stretch"] == pytest.approx(sa["probes"][p]["stretch"], rel=1e-10)
+
+
+def test_sigint_checkpoints_and_says_how_to_resume(tmp_path):
+    scene = str(ROOT / "studies" / "cube_method2.toml")
+    sets = []
+    for s in (*SMALL, "output.checkpoint_every=1000", "time.stop_tol=0", "time.end=0.05"):
+        sets += ["--set", s]
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_cli("run", scene, "--out", str(out), *sets), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    hist = out / "history.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (hist.exists() and hist.read_text().count("\n") > 6):
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr
+    assert "--resume" in stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "interrupted"
+    # the checkpoint holds the last accepted step, the history ends at it
+    meta = json.loads((out / "checkpoint" / "meta.json").read_text())
+    h = read_history(hist)
+    assert h["tbar"][-1] == pytest.approx(meta["t"], rel=1e-12)
+    done = subprocess.run(_cli("run", scene, "--out", str(out), "--resume", "--quiet", *sets),
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert read_history(hist)["tbar"][-1] == pytest.approx(0.05, rel=1e-9)

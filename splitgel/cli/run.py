@@ -24,4 +24,5 @@ def main(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / scene["scene"]["name"]
     summary = run_scene(scene, out, resume=args.resume, quiet=args.quiet)
     print(f"{summary['status']}: {summary['message']} ({out})")
-    return 0 if summary["status"] == "ok" else 1
+    # 130: the shell's code for a run stopped by SIGINT (it saved a checkpoint first)
+    return {"ok": 0, "interrupted": 130}.get(summary["status"], 1)
