@@ -41,6 +41,7 @@ def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
     targets = scene["load"][param]
     T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
     steps, final, probes, status, message = 0, {}, {}, "ok", "done"
+    stopped_at = None
     newton_its = []
     try:
         gen = sweep(mech, targets, param=param, mu=mu0, T=T0, start=T0 if param == "T" else mu0)
@@ -68,36 +69,52 @@ def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
         status = "failed"
         message = f"continuation stopped: {stop}"
         log.warning(message)
+        if stop.last is not None:
+            value, res = stop.last
+            T = value if param == "T" else T0
+            mu = value if param == "mu" else mu0
+            stopped_at = {param: float(value), "J_mean": float(np.mean(mech.cell_fields(res.u, mu, T)["J"]))}
     finally:
         progress.done()
         if writer:
             writer.close()
         rd.close()
     summary = rd.write_summary(status, message, steps, final, probes,
-                               newton_iterations=newton_its, F0=list(F0))
-    _figure(rd, param)
+                               newton_iterations=newton_its, F0=list(F0), stopped_at=stopped_at)
+    _figure(rd, param, stopped_at)
     return summary
 
 
-def _figure(rd, param):
-    """J_mean along the path, next to the analytic free-swelling curve when it applies."""
-    import csv
+def _figure(rd, param, stopped_at=None):
+    """figures/path.png: J_mean along the FEM path, over the analytic curve where one applies.
 
-    import matplotlib
+    With ``initial.stretch = "free"``, ``"uniaxial"`` or ``"layer"`` the scene is meant to
+    follow that homogeneous state, so its analytic branches (stable solid, unstable dashed)
+    are drawn under the FEM points; a T path only.
+    """
+    from ..equilibrium import free_swelling, layer, uniaxial
+    from ..equilibrium.plot import draw, new_figure, save
+    from ..scene import gel_of
+    from .figures import read_history
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    with open(rd.path / "history.csv") as fh:
-        rows = list(csv.DictReader(fh))
-    if not rows or not rd.scene["output"]["figures"]:
+    h = read_history(rd.path / "history.csv")
+    if not h or not rd.scene["output"]["figures"]:
         return
-    x = [float(r[param]) for r in rows]
-    fig, ax = plt.subplots(figsize=(5, 4))
-    ax.plot(x, [float(r["J_mean"]) for r in rows], "o-", label="FEM (mean J)")
+    fig, ax = new_figure((5.5, 4.2))
+    ini = rd.scene["initial"]
+    kind = ini["stretch"] if isinstance(ini["stretch"], str) else None
+    if param == "T" and kind is not None:
+        gel = gel_of(rd.scene)
+        eq = {"free": lambda: free_swelling(gel, ini["mu"]), "uniaxial": lambda: uniaxial(gel, ini["lam0"], ini["mu"]),
+              "layer": lambda: layer(gel, ini["lam0"], ini["mu"])}[kind]()
+        lo, hi = min(h["T"].min(), ini["T"]), max(h["T"].max(), ini["T"])
+        draw(ax, eq, lo - 1.0, hi + 1.0, label=f"analytic ({kind})", color="0.4")
+    ax.plot(h[param], h["J_mean"], "o", ms=4, label="FEM (mean J)")
+    if stopped_at:
+        ax.plot(stopped_at[param], stopped_at["J_mean"], "rx", ms=8,
+                label=f"FEM path stops ({param} = {stopped_at[param]:.5g})")
     ax.set_xlabel("T (K)" if param == "T" else "mu (kT)")
     ax.set_ylabel("J = V / V_dry")
-    ax.legend()
+    ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(rd.path / "figures" / "path.png", dpi=110)
-    plt.close(fig)
+    save(fig, rd.path / "figures" / "path.png")
