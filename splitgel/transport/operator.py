@@ -81,7 +81,8 @@ class FVOperator:
     """
 
     def __init__(self, view: MeshView, dirichlet_faces=(), dirichlet_value=0.0, u0=0.0, *,
-                 solver="lu", tol=1e-12, max_sweeps=50, face_average="harmonic", name="u"):
+                 solver="lu", tol=1e-12, max_sweeps=50, face_average="harmonic", name="u",
+                 fast=True):
         fp = fipy()
         self.view = view
         self.name = name
@@ -104,6 +105,10 @@ class FVOperator:
         self._dist = np.asarray(fv._cellDistances)
         self._volume = np.asarray(fv.cellVolumes)
         self._eq = None
+        #: assemble and solve the same discrete system with scipy (see :class:`_LinearFV`)
+        #: instead of FiPy's term machinery; FiPy stays the geometry and the reference
+        self.fast = bool(fast)
+        self._lin = _LinearFV(self) if self.fast else None
 
     # -- face quantities ---------------------------------------------------------------------
     def face_tensor(self, K_cell) -> np.ndarray:
@@ -130,6 +135,8 @@ class FVOperator:
         return q * self._area
 
     def _grad(self, u):
+        if self._lin is not None:
+            return self._lin.grad(np.asarray(self.var.value) if u is None else np.asarray(u, float))
         if u is not None:
             self.var.value = u
         return self.var.grad.value
@@ -175,6 +182,8 @@ class FVOperator:
         t0 = time.perf_counter()
         v = self.view
         Kf = self.face_tensor(K_cell)
+        if self._lin is not None:
+            return self._solve_fast(Kf, a_cell, s_cell, where, t0)
         eq, coeff, a, s = self._equation()
         # The equation object is built once: rebuilding FiPy's lazy variable tree costs
         # far more than the sparse solve below ~10^4 cells.  Only values change here.
@@ -196,6 +205,29 @@ class FVOperator:
         info.change = float(np.max(np.abs(u - before)))
         if tangential:
             self._sweep_tangential(eq, Kf, t_int, info, where)
+        info.wall_time_s = time.perf_counter() - t0
+        return info
+
+    def _solve_fast(self, Kf, a_cell, s_cell, where, t0) -> SolveInfo:
+        """The same discrete problem in one direct (or Krylov) solve, tangential part implicit.
+
+        FiPy's path sweeps the explicit tangential flux to a fixed point of
+        ``A u = b + T u + t0``; here ``(A - T) u = b + t0`` is assembled and solved at once,
+        which is that fixed point (to the sweep tolerance) without the sweeps.
+        """
+        v = self.view
+        lin = self._lin
+        A, b = lin.system(Kf, np.asarray(a_cell, float) * v.cell_weight * self._volume,
+                          np.asarray(s_cell, float) * v.cell_weight * self._volume)
+        before = np.asarray(self.var.value)
+        u, its = lin.linear_solve(A, b, before)
+        info = SolveInfo(sweeps=1, linear_iterations=its)
+        if not np.all(np.isfinite(u)):
+            raise NumericalFailure(f"{self.name}: linear solve gave non-finite values",
+                                   where=dict(where or {}, sweep=1))
+        info.change = float(np.max(np.abs(u - before)))
+        info.residual = float(np.linalg.norm(A @ u - b))
+        self.var.value = u
         info.wall_time_s = time.perf_counter() - t0
         return info
 
@@ -276,6 +308,8 @@ class FVOperator:
         saved = np.array(self.var.value)
         u = saved if u is None else self.view.cell_values(u, self.name)
         Kf = self.face_tensor(K_cell)
+        if self._lin is not None:
+            return self._lin.face_flux(Kf, u)
         tpf = self._normal_coeff(Kf) * self._area / self._dist
         a, b, i = self._a, self._b, self._interior
         du = np.zeros(self.view.nfaces)
@@ -303,6 +337,142 @@ class FVOperator:
         """
         q = self.face_flux(K_cell, u)
         return float(q[self.dirichlet].sum())
+
+
+class _LinearFV:
+    """The operator's discrete system as scipy sparse matrices, geometry precomputed once.
+
+    Everything in :class:`FVOperator`'s discretisation is linear in ``u`` for given face
+    coefficients: the two-point normal flux ``tpf (D u + d0)`` (``D`` the face-cell
+    difference, ``d0`` the Dirichlet values) and the tangential flux
+    ``area * w . avg(G u + g0)`` with ``G`` FiPy's Gauss cell gradient (face values
+    interpolated with FiPy's distance ratio, constrained faces at their value) and
+    ``avg`` the arithmetic mean of the two cells on interior faces.  The face-cell
+    incidence, ``G`` and ``avg G`` are built once; a solve only rescales rows.
+    """
+
+    def __init__(self, op: FVOperator):
+        import scipy.sparse as sp
+
+        self.sp = sp
+        v, fv = op.view, op.view.fv
+        nc, nf, dim = v.ncells, v.nfaces, v.dim
+        a, b, i = op._a, op._b, op._interior
+        d = op.dirichlet
+        self.nc, self.nf, self.dim = nc, nf, dim
+        self.op = op
+        fi = np.nonzero(i)[0]
+        fd = np.nonzero(d)[0]
+        # face difference: interior u_b - u_a, Dirichlet (value) - u_a, closed 0
+        rows = np.concatenate([fi, fi, fd])
+        cols = np.concatenate([b[fi], a[fi], a[fd]])
+        vals = np.concatenate([np.ones(fi.size), -np.ones(fi.size), -np.ones(fd.size)])
+        self.D = sp.csr_matrix((vals, (rows, cols)), shape=(nf, nc))
+        self.d0 = np.where(d, op.dirichlet_value, 0.0)
+        # scatter of a -> b face fluxes to cell integrals (out of a, into b)
+        self.S = sp.csr_matrix((np.concatenate([np.ones(nf), -np.ones(fi.size)]),
+                                (np.concatenate([a, b[fi]]), np.concatenate([np.arange(nf), fi]))),
+                               shape=(nc, nf))
+        # FiPy's face value: (u_2 - u_1) alpha + u_1 (id2 = id1 on boundary faces), then the
+        # constraint value on constrained faces
+        alpha = np.asarray(fv._faceToCellDistanceRatio, float)
+        alpha = np.where(i, alpha, 0.0)
+        bb = np.where(i, b, a)
+        keep = ~d
+        rows = np.concatenate([np.nonzero(keep)[0], fi])
+        cols = np.concatenate([a[keep], bb[fi]])
+        vals = np.concatenate([(1.0 - alpha)[keep], alpha[fi]])
+        Fv = sp.csr_matrix((vals, (rows, cols)), shape=(nf, nc))
+        fv0 = np.where(d, op.dirichlet_value, 0.0)
+        proj = np.asarray(fv._areaProjections, float)          # (dim, nf), a -> b
+        # Gauss gradient: (1/V) sum_f orientation * areaProj * face value
+        O = sp.csr_matrix((np.concatenate([np.ones(nf), -np.ones(fi.size)]),
+                           (np.concatenate([a, b[fi]]), np.concatenate([np.arange(nf), fi]))),
+                          shape=(nc, nf))
+        Vinv = sp.diags(1.0 / np.asarray(fv.cellVolumes, float))
+        self.G = [(Vinv @ O @ sp.diags(proj[k]) @ Fv).tocsr() for k in range(dim)]
+        self.g0 = [Vinv @ (O @ (proj[k] * fv0)) for k in range(dim)]
+        avg = sp.csr_matrix((np.full(2 * fi.size, 0.5), (np.concatenate([fi, fi]),
+                                                         np.concatenate([a[fi], b[fi]]))), shape=(nf, nc))
+        self.P = [(avg @ G).tocsr() for G in self.G]
+        self.p0 = [avg @ g for g in self.g0]
+        self.area, self.dist, self.normals = op._area, op._dist, op._normals
+        self.interior = i
+        self._tangential_pattern()
+        self._lu = None
+
+    def _tangential_pattern(self):
+        """COO triples of ``S diag(area w_k) P_k`` so that a solve only weights and sums them."""
+        sp = self.sp
+        # Q_k = diag(area * w_k) P_k : entries (f, c) of P_k scaled by (area w_k)[f]
+        Pc = [P.tocoo() for P in self.P]
+        self._q_f = np.concatenate([P.row for P in Pc])
+        self._q_c = np.concatenate([P.col for P in Pc])
+        self._q_v = np.concatenate([P.data for P in Pc])
+        self._q_k = np.concatenate([np.full(P.nnz, k) for k, P in enumerate(Pc)])
+        # tpf pattern: S diag(tpf) D
+        Dc = self.D.tocoo()
+        self._t_f, self._t_c, self._t_v = Dc.row, Dc.col, Dc.data
+        del sp
+
+    def grad(self, u) -> np.ndarray:
+        return np.array([G @ u + g0 for G, g0 in zip(self.G, self.g0)])
+
+    def _coefficients(self, Kf):
+        op = self.op
+        n = self.normals
+        Kn = np.einsum("ijf,jf->if", Kf, n)
+        nKn = np.einsum("if,if->f", Kn, n)
+        tpf = nKn * self.area / self.dist
+        tangential = _has_offdiagonal(Kf)
+        w = None
+        if tangential:
+            w = (Kn - nKn[None, :] * n) * (self.area * self.interior)[None, :]
+        del op
+        return tpf, w
+
+    def system(self, Kf, aV, sV):
+        """``(A, b)`` of ``a V u - div_int(u) = s V`` with both flux parts implicit."""
+        sp = self.sp
+        tpf, w = self._coefficients(Kf)
+        # face operator F u + f0 = face flux (a -> b)
+        F = sp.csr_matrix((tpf[self._t_f] * self._t_v, (self._t_f, self._t_c)), shape=(self.nf, self.nc))
+        f0 = tpf * self.d0
+        if w is not None:
+            Q = sp.csr_matrix((w[self._q_k, self._q_f] * self._q_v, (self._q_f, self._q_c)),
+                              shape=(self.nf, self.nc))
+            F = F + Q
+            f0 = f0 + sum(w[k] * self.p0[k] for k in range(self.dim))
+        A = (sp.diags(aV) - self.S @ F).tocsc()
+        b = sV + self.S @ f0
+        return A, b
+
+    def face_flux(self, Kf, u):
+        tpf, w = self._coefficients(Kf)
+        q = tpf * (self.D @ u + self.d0)
+        if w is not None:
+            q = q + sum(w[k] * (self.P[k] @ u + self.p0[k]) for k in range(self.dim))
+        return q
+
+    def linear_solve(self, A, b, x0):
+        import scipy.sparse.linalg as sla
+
+        kind = type(self.op.solver).__name__
+        if "LU" in kind:
+            return sla.splu(A).solve(b), 0
+        its = [0]
+
+        def count(_):
+            its[0] += 1
+
+        ilu = sla.spilu(A, drop_tol=1e-5, fill_factor=10)
+        M = sla.LinearOperator(A.shape, matvec=ilu.solve)
+        x, code = sla.gmres(A, b, x0=x0, rtol=self.op.tol, atol=0.0, M=M, maxiter=2000,
+                            callback=count, callback_type="pr_norm")
+        if code != 0:
+            _log.warning("%s: GMRES did not converge (code %s); falling back to LU", self.op.name, code)
+            return sla.splu(A).solve(b), its[0]
+        return x, its[0]
 
 
 def _has_offdiagonal(K):
