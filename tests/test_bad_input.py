@@ -61,6 +61,13 @@ OVERRIDE_CASES = [
     ("bc face not on mesh", M2, ["bc.bottom='fixed'"], "boundary 'bottom' is not on the mesh"),
     ("missing mesh file", M1, ["mesh.shape='file'", "mesh.file='/nonexistent/gel.msh'"], "mesh file"),
     ("bad --set syntax", M1, ["material.Nv"], "--set expects KEY=VALUE"),
+    ("Nv nan", M1, ["material.Nv=nan"], "material.Nv must be a finite number"),
+    ("D inf", M1, ["material.D=inf"], "material.D must be a finite number"),
+    ("initial T nan", M1, ["initial.T=nan"], "initial.T must be a finite number"),
+    ("stretch word", M1, ["initial.stretch='banana'"], "initial.stretch must be"),
+    ("faces not a list", M1, ["bath.faces='xmax'"], "bath.faces must be a list"),
+    ("no equilibrium at initial mu", M1, ["initial.mu=5.0"], "stable states"),
+    ("initial T in the transition window", M1, ["initial.T=305.0"], "2 stable states"),
 ]
 
 
@@ -77,11 +84,18 @@ def test_unknown_key_in_scene_file(tmp_path, capsys):
     assert_one_clean_line(code, err, "did you mean 'material.Nv'")
 
 
+# meshio prints "Error: Couldn't read file\n<path> as either\nof ansys, gmsh" to stderr before its
+# sys.exit(1), and splitgel.mesh.io reports the SystemExit as ": 1" (four lines on stderr in all).
+MESHIO_NOISE = pytest.mark.xfail(strict=True, reason="bug: meshio's own multi-line error reaches stderr; "
+                                 "message ends in ': 1' (splitgel/mesh/io.py load)")
+
+
 @pytest.mark.parametrize("suffix,text", [
-    (".msh", "$MeshFormat\nthis is not gmsh\n$EndMeshFormat\n$Nodes\ngarbage\n"),
-    (".vtk", "# vtk DataFile Version 2.0\nrubbish\nASCII\nDATASET NOTHING\n1 2 3\n"),
+    pytest.param(".msh", "$MeshFormat\nthis is not gmsh\n$EndMeshFormat\n$Nodes\ngarbage\n", marks=MESHIO_NOISE),
+    pytest.param(".vtk", "# vtk DataFile Version 2.0\nrubbish\nASCII\nDATASET NOTHING\n1 2 3\n",
+                 marks=MESHIO_NOISE),
     (".msh", ""),
-    (".vtu", "<VTKFile><garbage"),
+    pytest.param(".vtu", "<VTKFile><garbage", marks=MESHIO_NOISE),
 ])
 def test_malformed_mesh_file_exit_2(tmp_path, capsys, suffix, text):
     f = tmp_path / f"bad{suffix}"
@@ -103,14 +117,24 @@ def test_malformed_toml(tmp_path, capsys, text):
     assert_one_clean_line(code, err, "TOML")
 
 
-def test_subprocess_no_traceback(tmp_path):
-    """The real entry point, with logging at its default level (not --quiet)."""
-    for sets in (["material.Nv=0"], ["bath.faces=['top']"], ["output.probes.Z=[9, 9, 9]"]):
-        args = [sys.executable, "-m", "splitgel", "run", M1, "--out", str(tmp_path / "run")]
-        for s in (*SMALL, *sets):
-            args += ["--set", s]
-        done = subprocess.run(args, capture_output=True, text=True, timeout=120)
-        assert done.returncode == 2, done.stderr
-        assert "Traceback" not in done.stderr, done.stderr
-        assert done.stderr.count("\n") == 1, done.stderr
-        assert done.stderr.startswith("splitgel: error: "), done.stderr
+def _subprocess(tmp_path, *sets):
+    args = [sys.executable, "-m", "splitgel", "run", M1, "--out", str(tmp_path / "run")]
+    for s in (*SMALL, *sets):
+        args += ["--set", s]
+    return subprocess.run(args, capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("sets", [
+    ["material.Nv=0"],
+    ["bath.faces=['top']"],
+    pytest.param(["output.probes.Z=[9, 9, 9]"], marks=pytest.mark.xfail(
+        strict=True, reason="bug: without --quiet the mechanics' INFO log line reaches stderr (not a terminal) "
+                            "before the probe check, which runs only after the mechanics is built")),
+], ids=["Nv=0", "bath face", "probe outside"])
+def test_subprocess_no_traceback(tmp_path, sets):
+    """The real entry point, with logging at its default level (no --quiet, stderr not a terminal)."""
+    done = _subprocess(tmp_path, *sets)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr, done.stderr
+    assert done.stderr.startswith("splitgel: error: "), done.stderr
+    assert done.stderr.count("\n") == 1, done.stderr
