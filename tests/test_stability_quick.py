@@ -1,0 +1,60 @@
+"""The cheapest cases of validation/stability.py: each ends as described, nothing non-finite is written.
+
+Each case runs ``splitgel run`` in a subprocess on a 2^3 cube (or the 2^3 static block) and
+reads history.csv, summary.json and every fields.xdmf frame back.
+"""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _stability():
+    name = "splitgel_validation_stability"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, ROOT / "validation" / "stability.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod
+        spec.loader.exec_module(mod)
+    return sys.modules[name]
+
+
+def _case(name):
+    return next(c for c in _stability().CASES if c["name"] == name)
+
+
+@pytest.mark.parametrize("name,outcome", [
+    ("dt = 10 (>> diffusion time)", "reached equilibrium"),
+    ("dt = 1e-9 (tiny), method 1", "reached time.end"),
+    ("static: load.T ends on the swollen fold 305.8050635 K", "stopped: continuation stopped"),
+])
+def test_stability_case(tmp_path, name, outcome):
+    row = _stability().run_case(_case(name), tmp_path / "run", timeout=120)
+    assert row["nonfinite"] == "none", row
+    assert row["passed"], row
+    assert row["outcome"].startswith(outcome), row["outcome"]
+
+
+def test_heating_across_the_transition_stops_cleanly(tmp_path):
+    """Method 2, 297 -> 310 K: the drained mechanics loses convexity near tbar = 1e-3; a one-line
+    stop with the time, exit code 1, and nothing non-finite written.  (Whether the message names
+    the cell depends on which failure the last cut-back met: see the stability report.)"""
+    row = _stability().run_case(_case("heating 297->310 K, method 2"), tmp_path / "run", timeout=120)
+    assert row["nonfinite"] == "none", row
+    assert row["outcome"].startswith("stopped: time step fell below dt_min"), row["outcome"]
+    assert "at tbar = " in row["outcome"] and "\n" not in row["outcome"]
+    assert row["steps"] > 0 and row["cutbacks"] > 0
+
+
+def test_nonfinite_detector_sees_nan(tmp_path):
+    """The read-back itself: a NaN in history.csv or a null in summary.json is reported."""
+    st = _stability()
+    (tmp_path / "history.csv").write_text("t_s,tbar,volume_ratio\n0,0,1\n1,1,nan\n")
+    (tmp_path / "summary.json").write_text('{"final": {"volume_ratio": null}, "probes": {}}')
+    bad = st.nonfinite_in_outputs(tmp_path)
+    assert any("history.csv row 1 volume_ratio" in b for b in bad)
+    assert any("summary.json final.volume_ratio" in b for b in bad)
