@@ -159,15 +159,20 @@ def _plan(quick: bool):
                 ("method2", "method2 Q2 h-refinement", dict(N=2, max_change=0.02, **q2)),
                 ("method2", "method2 Q2 h-refinement", dict(N=4, max_change=0.02, **q2)),
                 ("method2", "method2 one-pass", dict(N=4, max_change=0.02, iterations=1))]
+    # full plan: ~30 min on 2 cores.  Measured: the time-step error dominates (first-order
+    # backward Euler): method 1, N = 8 Q2: err_t90 5.75 % (max_change 0.05, dt_max 5),
+    # 2.63 % (0.01, 5), 1.36 % (0.01, 1), 1.01 % (0.004, 1); N = 16, (0.004, 1): 0.81 %.
+    fine = dict(dt_max=1.0)
     plan = []
-    for m, fine_dt in (("method1", 0.01), ("method2", 0.01)):
-        for order in (2, 1):
-            for N in (8, 16, 32, 64):
-                plan.append((m, f"{m} Q{order} h-refinement", dict(N=N, order=order, max_change=fine_dt)))
-        for c in (0.2, 0.1, 0.05, 0.02, 0.01):
-            plan.append((m, f"{m} fixed-stress dt-refinement", dict(N=32, max_change=c)))
-        for c in (0.2, 0.1, 0.05, 0.02, 0.01):
-            plan.append((m, f"{m} one-pass dt-refinement", dict(N=32, max_change=c, iterations=1)))
+    for m in ("method1", "method2"):
+        for order, levels in ((2, (8, 16, 32)), (1, (8, 16))):
+            for N in levels:
+                plan.append((m, f"{m} Q{order} h-refinement", dict(N=N, order=order, max_change=0.01, **fine)))
+        for c in (0.05, 0.02, 0.01, 0.004):
+            plan.append((m, f"{m} fixed-stress dt-refinement", dict(N=16, max_change=c, **fine)))
+        for c in (0.05, 0.02, 0.01):
+            plan.append((m, f"{m} one-pass dt-refinement", dict(N=16, max_change=c, iterations=1, **fine)))
+        plan.append((m, f"{m} finest", dict(N=32, max_change=0.004, **fine)))
     return plan
 
 
@@ -212,8 +217,11 @@ def run(out, quick: bool = False):
     fig = _figure(rows, out)
     finest = {}
     for m in ("method1", "method2"):
-        fs = [r for r in rows if r["method"] == m and r["iterations"] > 1 and r["order"] == 2]
-        finest[m] = max(fs, key=lambda r: (r["N"], -r["max_change"]))
+        fs = [r for r in rows if r["method"] == m and r["series"].endswith("finest")]
+        if not fs:  # the quick plan has no finest row: its finest Q2 fixed-stress run
+            fs = [max((r for r in rows if r["method"] == m and r["iterations"] > 1 and r["order"] == 2),
+                      key=lambda r: (r["N"], -r["max_change"]))]
+        finest[m] = fs[0]
     passed = all(abs(finest[m]["err_t90"]) < 0.01 and finest[m]["status"] == "ok" for m in finest)
     ref1, hf = reference("method1")
     ref2, _ = reference("method2")
