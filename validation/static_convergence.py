@@ -246,4 +246,4 @@ def run(out: Path, quick: bool = False) -> Report:
     ok = ok and all(r > 2.5 for r in obs[2][1][:3])
     ok = ok and q2_beats_q1(rows)
     ok = ok and stress_check < 1e-12
-    return Report(NAME, rows, summary, ok)
+    return Report(NAME, rows, summary, bool(ok))
