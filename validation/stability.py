@@ -52,7 +52,7 @@ CASES = [
     dict(name="dry start 297 K (B07)", scene=M1,
          sets=CUBE2 + ["material.gel='B07'", "initial.T=297.0", "initial.stretch=1.0001", "bath.T=297.0",
                        "time.end=0.5", "time.dt_max=1.0"],
-         expect="end", tol=None, quick=False, timeout=300,
+         expect="end", tol=None, quick=False, timeout=240,
          note="J0 = 1.0003: mobility D(J-1)/J and capacity dJ/dmu nearly vanish; mu jump ~8 kT"),
     dict(name="heating 297->310 K, method 1", scene=M1,
          sets=CUBE2 + ["initial.T=297.0", "bath.T=310.0", "time.end=100.0"],
@@ -228,7 +228,10 @@ def run_case(case: dict, out: Path, timeout: float = 600.0) -> dict:
     for s in case["sets"]:
         args += ["--set", s]
     t0 = time.perf_counter()
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # SIGINT at the default disposition in the child (a parent started in the background by a
+    # shell ignores it, and the child would inherit that and never write its summary)
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     timed_out = False
     try:
         stdout, stderr = proc.communicate(timeout=timeout)
@@ -347,7 +350,7 @@ def run(out: Path, quick: bool = False) -> Report:
 
     workers = max(1, min(2, os.cpu_count() or 1))
     with ThreadPoolExecutor(workers) as pool:
-        futures = [pool.submit(run_case, case, out / f"case{i:02d}", case.get("timeout", 60 if quick else 240))
+        futures = [pool.submit(run_case, case, out / f"case{i:02d}", case.get("timeout", 60 if quick else 180))
                    for i, case in enumerate(cases)]
         rows = [f.result() for f in futures]
     failed = [r["case"] for r in rows if not r["passed"]]
