@@ -4,8 +4,10 @@
 ring ``R_i = 2 <= R <= R_o = 3`` (the paper's 50/75 mm annulus of Figs. 14-15,
 scaled), height 0.5, drawn in the free-swelling state at 303 K (``F0 = l0 1``).
 The inner wall is held in r (``u_r = 0``), top and bottom are rollers
-(``u_z = 0``), the outer wall is free; the gel is cooled to 290 K and swells
-radially outward from the held wall.  The exact solution depends on R only:
+(``u_z = 0``), the outer wall is free; the gel is cooled to 283 K (the paper's
+cooling) and swells radially outward from the held wall.  The r-z model
+excludes the wrinkles of Figs. 14-15 (they break the rotational symmetry);
+within it the path is smooth down to 283 K (4 Newton iterations in all).  The exact solution depends on R only:
 ``u_r(R)``, with stretches (from dry) ``l_r = l0 (1 + u')``, ``l_t = l0 (1 + u/R)``,
 ``l_z = l0``, and the radial equilibrium
 
@@ -50,12 +52,12 @@ from splitgel.mesh import box
 from splitgel.report import Report
 
 NAME = "static_convergence"
-DESCRIPTION = ("annulus swelling from a held inner wall 303 K -> 290 K (axisymmetric, smooth, vs 1-D BVP) "
+DESCRIPTION = ("annulus swelling from a held inner wall 303 K -> 283 K (axisymmetric, smooth, vs 1-D BVP) "
                "and a bonded block (plane strain, singular): Q1/Q2 h-refinement")
 
 GEL = Gel(Nv=0.01)
 T0 = 303.0
-RI, RO, HEIGHT, T_ANNULUS = 2.0, 3.0, 0.5, 290.0
+RI, RO, HEIGHT, T_ANNULUS = 2.0, 3.0, 0.5, 283.0
 T_BLOCK = 295.0
 THEORY = {1: 2.0, 2: 4.0}  # outer-wall (nodal) displacement; L2: p + 1
 KEYS = ("series", "case", "order", "n", "h", "dofs", "error", "error_L2", "u_outer", "wall_time_s",
