@@ -54,6 +54,13 @@ class StepControl:
     #: largest change of a transport field in one step, as a fraction of its initial jump;
     #: the next step shrinks (or grows less) to keep it (DELTMX of ABAQUS' transient steps)
     max_change: float = 0.05
+    #: fixed-stress stabiliser ``fs_beta * dJ/dmu|(Ibar, sigma_m)``; any positive value has
+    #: the same fixed point (and the same mass residual criterion), only the rate changes
+    fs_beta: float = 1.0
+    #: Anderson acceleration depth of the fixed-stress iteration on mu (0 = plain iteration)
+    fs_anderson: int = 0
+    #: modified Newton in the mechanics (keep its tangent factorisation between solves)
+    reuse_factorization: bool = True
 
 
 @dataclass
@@ -127,6 +134,8 @@ class OperatorSplit:
                  control: StepControl = StepControl(), mu_bath=0.0, T_bath=None, mu_init=0.0, T_init=None,
                  mu_scale=None, T_scale=None):
         self.mech, self.gel, self.J0 = mechanics, gel, J0
+        if hasattr(mechanics, "reuse_factorization"):
+            mechanics.reuse_factorization(control.reuse_factorization)
         self.solvent, self.heat, self.control = solvent, heat, control
         self.mu_bath, self.T_bath, self.mu_init, self.T_init = mu_bath, T_bath, mu_init, T_init
         # the size of the disturbance each field undergoes, for the step-size and stop criteria
@@ -261,6 +270,8 @@ class OperatorSplit:
 
     def _fixed_stress(self, state, dt, T_new, totals, stats):
         c = self.control
+        if c.fs_anderson > 0 and c.iterations > 1:
+            return self._fixed_stress_anderson(state, dt, T_new, totals, stats)
         fields_n = state.fields
         mu_k, u_k, fields_k = state.mu, state.u, fields_n
         extra = None
@@ -271,7 +282,7 @@ class OperatorSplit:
         for k in range(c.iterations):
             cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
             # inside the spinodal the local capacity is negative; the stabiliser must stay positive
-            cap = np.where(cap > 0, cap, np.abs(cap))
+            cap = np.where(cap > 0, cap, np.abs(cap)) * c.fs_beta
             t0 = time.perf_counter()
             mu_new, info = self.solvent.solve(dt, mu_k, fields_k["Jp"], fields_n["Jp"], fields_k["J"],
                                            fields_k["Cinv_p"], cap, extra if k == 0 else None)
@@ -292,6 +303,67 @@ class OperatorSplit:
                 # the boundary flux of the solve itself: exactly the discrete balance's boundary term
                 stats["inflow"] = getattr(info, "inflow", None)
                 return u_k, mu_k, fields_k
+        raise StepFailed(f"fixed-stress iterations did not converge in {c.iterations} "
+                         f"(coupled mass residual {r:.3g} > tol {c.tol:g})",
+                         {"quantity": "mass residual", "cell": int(np.argmax(resid))})
+
+    def _fixed_stress_anderson(self, state, dt, T_new, totals, stats):
+        """Fixed-stress iterations with Anderson mixing of the mu given to the mechanics.
+
+        Iterate ``x_k`` (the mu the mechanics stands at, fields ``f_k``); the transport
+        solve from it gives ``G(x_k)``; the next ``x_{k+1}`` mixes the last ``m`` pairs
+        (Anderson type II, least squares on the differences of ``g_k = G(x_k) - x_k``).
+        The loop stops when the coupled mass residual of the state ``(x_k, f_k)`` is below
+        ``tol``: ``max |(c/J0)(G(x_k) - x_k)|`` (+ the thermal rate not yet seen), which is
+        exactly what the discrete balance with the actual J' misses, as in the plain loop.
+        The accepted state is ``(x_k, f_k)`` with the inflow of that last solve.
+        """
+        c = self.control
+        m = int(c.fs_anderson)
+        fields_n = state.fields
+        x, u_k, fields_k = state.mu, state.u, fields_n
+        extra = None
+        if self.heat is not None:
+            dJdT = law.dJ_dT(fields_n["J"], fields_n["Ibar"], state.T, self.gel)
+            extra = dJdT * (T_new - state.T) / (dt * self.J0)
+        X, Gs = [], []  # histories of x_k and g_k
+        r, resid = np.inf, None
+        for k in range(c.iterations + 1):
+            cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
+            cap = np.where(cap > 0, cap, np.abs(cap)) * c.fs_beta
+            t0 = time.perf_counter()
+            ex = extra if k == 0 else None
+            mu_t, info = self.solvent.solve(dt, x, fields_k["Jp"], fields_n["Jp"], fields_k["J"],
+                                            fields_k["Cinv_p"], cap, ex)
+            totals["transport"] += time.perf_counter() - t0
+            self._check_finite({"mu": mu_t}, state, dt)
+            g = mu_t - x
+            resid = cap / self.J0 * g
+            if ex is not None:
+                resid = resid - ex * dt
+            resid = np.abs(resid)
+            r = float(np.max(resid))
+            if k > 0 and r < c.tol:
+                stats["fs_iterations"] = k
+                stats["mass_residual"] = r
+                stats["inflow"] = getattr(info, "inflow", None)
+                return u_k, x, fields_k
+            if k == c.iterations:
+                break
+            X.append(x)
+            Gs.append(g)
+            x_next = mu_t
+            if len(X) > 1:
+                dG = np.array([Gs[i + 1] - Gs[i] for i in range(len(Gs) - 1)][-m:]).T
+                dX = np.array([X[i + 1] - X[i] for i in range(len(X) - 1)][-m:]).T
+                gamma, *_ = np.linalg.lstsq(dG, g, rcond=None)
+                x_next = x + g - (dX + dG) @ gamma
+            if len(X) > m + 1:
+                X.pop(0)
+                Gs.pop(0)
+            x = x_next
+            u_k, fields_k = self._mechanics(x, T_new, u_k, totals, stats, state, dt)
+            stats["fs_iterations"] = k + 1
         raise StepFailed(f"fixed-stress iterations did not converge in {c.iterations} "
                          f"(coupled mass residual {r:.3g} > tol {c.tol:g})",
                          {"quantity": "mass residual", "cell": int(np.argmax(resid))})

@@ -26,8 +26,8 @@ from ..material.params import Gel
 from .assembly import Scatter
 from .bcs import dirichlet
 from .kinematics import KINDS, deformation_gradient, operator, pairs
-from .newton import NewtonResult, newton
-from .solvers import get_solver
+from .newton import FactorCache, NewtonResult, newton
+from .solvers import _good, get_solver
 
 log = logging.getLogger(__name__)
 
@@ -79,7 +79,8 @@ class GelMechanics:
     """
 
     def __init__(self, mesh, gel: Gel, F0=1.0, kind="3d", order=1, bcs=None, T_ref=None,
-                 solver="superlu", intorder=None, rtol=1e-10, du_tol=1e-8, maxiter=30):
+                 solver="superlu", intorder=None, rtol=1e-10, du_tol=1e-8, maxiter=30,
+                 reuse_factorization=False):
         if kind not in KINDS:
             raise InputError(f"unknown mechanics kind {kind!r}; use one of {', '.join(KINDS)}")
         dim = mesh.dim()
@@ -119,6 +120,11 @@ class GelMechanics:
         self.scatter = Scatter(self.gdofs, self.ndofs, self.dirichlet_dofs)
         self.solver_name = solver if isinstance(solver, str) else getattr(solver, "__name__", "callable")
         self.solve_linear = get_solver(solver, near_nullspace=self._rigid_modes() if solver == "cg-amg" else None)
+        # modified Newton (kept SuperLU factorisation between iterations and solves): the
+        # fixed-stress loop changes mu a little per call, so one factorisation often serves
+        # many solves; the stopping test is full Newton's
+        self._factors = None
+        self.reuse_factorization(reuse_factorization)
 
         # Unit-stress force scale: what 1 kT/nu of stress puts on the dofs.
         self.force_scale = float(np.linalg.norm(
@@ -257,6 +263,19 @@ class GelMechanics:
         return float(np.sum(law.energy(F, mu, T, self.gel) * scale * self.dx / self.J0))
 
     # -- solve ----------------------------------------------------------------------
+    def reuse_factorization(self, on=True) -> bool:
+        """Switch modified Newton on (kept SuperLU factorisation; ``"superlu"`` only).
+
+        Returns whether it is on.  Full Newton (off) is the default for single solves;
+        the transient driver switches it on, where consecutive solves differ little.
+        """
+        if on and self.solver_name == "superlu":
+            if self._factors is None:
+                self._factors = FactorCache(_SymmetricLU)
+        else:
+            self._factors = None
+        return self._factors is not None
+
     def initial_guess(self, u0=None):
         """``u0`` with the Dirichlet values imposed.
 
@@ -299,7 +318,9 @@ class GelMechanics:
         with np.errstate(invalid="ignore", divide="ignore"):
             res = newton(lambda v: self.residual(v, mu, T), lambda v: self.tangent(v, mu, T),
                          self.solve_linear, u, self.free, self.rtol * self.force_scale,
-                         self.du_tol, maxiter or self.maxiter)
+                         self.du_tol, maxiter or self.maxiter, cache=self._factors)
+        if not res.converged and self._factors is not None:
+            self._factors.clear()
         log.debug("solve at T=%s mu=%s: %s", np.mean(T), np.mean(mu), res.message)
         return res
 
@@ -373,3 +394,37 @@ class GelMechanics:
         """Current volume / initial mesh volume (axisymmetric: of the body of revolution)."""
         _, Fp = self.kinematics(u)
         return float(np.sum(law.det(Fp) * self.dx) / np.sum(self.dx))
+
+
+class _SymmetricLU:
+    """SuperLU in symmetric mode (see :mod:`splitgel.mechanics.solvers`), kept for reuse.
+
+    The first solve checks the residual; a poor one (indefinite tangent factorised
+    without pivots) switches this factorisation to COLAMD with partial pivoting.
+    """
+
+    def __init__(self, K):
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spla
+
+        self.A = sp.csc_matrix(K)
+        self._spla = spla
+        self.checked = False
+        try:
+            self.lu = spla.splu(self.A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                options={"SymmetricMode": True})
+        except RuntimeError:  # exactly singular pivot
+            self._pivoting()
+
+    def _pivoting(self):
+        self.lu = self._spla.splu(self.A, permc_spec="COLAMD")
+        self.checked = True
+
+    def solve(self, b):
+        x = self.lu.solve(b)
+        if not self.checked:
+            self.checked = True
+            if not _good(self.A, x, b):
+                self._pivoting()
+                x = self.lu.solve(b)
+        return x

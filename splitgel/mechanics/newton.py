@@ -41,6 +41,8 @@ class NewtonResult:
     increment_norms: list = field(default_factory=list)
     time_assembly: float = 0.0
     time_solve: float = 0.0
+    #: tangent factorisations done (modified Newton: fewer than ``iterations``)
+    factorizations: int = 0
     message: str = ""
     where: dict = field(default_factory=dict)
 
@@ -50,7 +52,26 @@ class NewtonResult:
         return {"assembly": self.time_assembly, "solve": self.time_solve}
 
 
-def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_halvings=12):
+class FactorCache:
+    """A tangent factorisation kept between Newton solves (modified Newton).
+
+    ``factorize(K)`` returns an object with ``solve(b)``.  :func:`newton` first tries
+    steps with the kept factorisation and refactorises at the current iterate when a
+    step does not contract the residual by ``rate`` (or fails): the converged solution
+    and the stopping test are those of full Newton, only the work changes.
+    """
+
+    def __init__(self, factorize, rate=0.25, tight=1e-2):
+        #: modified steps converge linearly, so their last increment overstates the accuracy
+        #: that full Newton's quadratic last step gives: they stop at ``tight`` x the tolerances
+        self.factorize, self.rate, self.tight = factorize, float(rate), float(tight)
+        self.lu = None
+
+    def clear(self):
+        self.lu = None
+
+
+def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_halvings=12, cache=None):
     """Solve ``residual(u) = 0``.
 
     Parameters
@@ -70,6 +91,9 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
     du_tol : float
         Tolerance on ``max |du|`` of the last increment.
     maxiter, max_halvings : int
+    cache : FactorCache, optional
+        Reuse a kept factorisation (modified Newton) while it contracts the residual by
+        ``cache.rate`` per step; otherwise a fresh tangent is factorised (and kept).
 
     Returns
     -------
@@ -90,12 +114,54 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
     if rn <= r_tol:
         res.converged, res.message = True, "initial guess satisfies the tolerance"
         return res
-    for it in range(1, maxiter + 1):
+    fresh_needed = cache is None or cache.lu is None
+    it = 0
+    while it < maxiter:
+        if cache is not None and not fresh_needed:
+            # modified step with the kept factorisation: accept only a good contraction
+            t1 = time.perf_counter()
+            try:
+                du = np.asarray(cache.lu.solve(-r)).ravel()
+                ok = bool(np.all(np.isfinite(du)))
+            except Exception:  # noqa: BLE001 - any trouble: refactorise
+                ok = False
+            t2 = time.perf_counter()
+            res.time_solve += t2 - t1
+            if ok:
+                du[~free] = 0.0
+                trial = u + du
+                rt, bad = residual(trial)
+                res.time_assembly += time.perf_counter() - t2
+                rtn = float(np.linalg.norm(rt[free])) if bad is None else np.inf
+                if bad is None and np.isfinite(rtn) and (rtn <= cache.rate * rn or rtn <= cache.tight * r_tol):
+                    it += 1
+                    res.iterations = it
+                    u, r, rn = trial, rt, rtn
+                    dn = float(np.max(np.abs(du))) if du.size else 0.0
+                    res.u = u
+                    res.residual_norms.append(rn)
+                    res.increment_norms.append(dn)
+                    if rn <= cache.tight * r_tol and dn <= cache.tight * du_tol:
+                        res.converged = True
+                        res.message = f"converged in {it} iterations ({res.factorizations} factorisations)"
+                        return res
+                    continue
+            fresh_needed = True
+            continue
+        it += 1
         t0 = time.perf_counter()
         K = tangent(u)
         t1 = time.perf_counter()
         try:
-            du = solve(K, -r)
+            if cache is not None:
+                cache.lu = None
+                cache.lu = cache.factorize(K)
+                res.factorizations += 1
+                du = cache.lu.solve(-r)
+                fresh_needed = False
+            else:
+                du = solve(K, -r)
+                res.factorizations += 1
         except Exception as exc:  # singular factorisation, CG breakdown
             res.time_assembly += t1 - t0
             res.iterations = it
@@ -142,5 +208,7 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
             res.converged = True
             res.message = f"converged in {it} iterations"
             return res
+    if cache is not None:
+        cache.clear()
     res.message = f"no convergence in {maxiter} iterations (residual {rn:.3e})"
     return res

@@ -455,24 +455,35 @@ class _LinearFV:
         return q
 
     def linear_solve(self, A, b, x0):
+        """Direct (``"lu"``) or GMRES preconditioned with a kept LU of an earlier matrix.
+
+        Consecutive systems (fixed-stress iterations, Picard, steps) differ little, so a
+        kept factorisation is a near-exact preconditioner; it is renewed when GMRES needs
+        more than ``REFACTOR_AFTER`` iterations or fails.  The tolerance is the operator's.
+        """
         import scipy.sparse.linalg as sla
 
         kind = type(self.op.solver).__name__
         if "LU" in kind:
             return sla.splu(A).solve(b), 0
-        its = [0]
+        its = 0
+        if self._lu is not None:
+            count = [0]
 
-        def count(_):
-            its[0] += 1
+            def cb(_):
+                count[0] += 1
 
-        ilu = sla.spilu(A, drop_tol=1e-5, fill_factor=10)
-        M = sla.LinearOperator(A.shape, matvec=ilu.solve)
-        x, code = sla.gmres(A, b, x0=x0, rtol=self.op.tol, atol=0.0, M=M, maxiter=2000,
-                            callback=count, callback_type="pr_norm")
-        if code != 0:
-            _log.warning("%s: GMRES did not converge (code %s); falling back to LU", self.op.name, code)
-            return sla.splu(A).solve(b), its[0]
-        return x, its[0]
+            M = sla.LinearOperator(A.shape, matvec=self._lu.solve)
+            x, code = sla.gmres(A, b, x0=x0, rtol=self.op.tol, atol=0.0, M=M, restart=30,
+                                maxiter=self.REFACTOR_AFTER, callback=cb, callback_type="pr_norm")
+            its = count[0]
+            if code == 0 and its <= self.REFACTOR_AFTER and np.all(np.isfinite(x)):
+                return x, its
+        self._lu = sla.splu(A)
+        x = self._lu.solve(b)
+        return x, its
+
+    REFACTOR_AFTER = 10
 
 
 def _has_offdiagonal(K):
