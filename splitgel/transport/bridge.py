@@ -234,19 +234,23 @@ class MeshView:
 
 
 def _harmonic(Ka, Kb):
-    """Matrix harmonic mean of stacked SPD matrices, exact where they are equal."""
+    """Matrix harmonic mean of stacked SPD matrices, exact where they are equal.
+
+    ``((Ka^-1 + Kb^-1) / 2)^-1 = 2 Ka (Ka + Kb)^-1 Kb``: one linear solve per face
+    instead of three inverses, and a zero (dry, non-conducting) cell gives a closed
+    face without a guard on its inverse.
+    """
     same = np.all(Ka == Kb, axis=(1, 2))
     out = Ka.copy()
     idx = ~same
     if np.any(idx):
-        # A zero (dry, non-conducting) cell makes the face closed: guard the inverse.
-        da = np.abs(np.linalg.det(Ka[idx]))
-        db = np.abs(np.linalg.det(Kb[idx]))
-        ok = (da > 0) & (db > 0)
-        sub = np.zeros_like(Ka[idx])
+        A, B = Ka[idx], Kb[idx]
+        S = A + B
+        ok = np.abs(np.linalg.det(S)) > 0
+        sub = np.zeros_like(A)
         if np.any(ok):
-            inv_a = np.linalg.inv(Ka[idx][ok])
-            inv_b = np.linalg.inv(Kb[idx][ok])
-            sub[ok] = np.linalg.inv(0.5 * (inv_a + inv_b))
+            sub[ok] = 2.0 * A[ok] @ np.linalg.solve(S[ok], B[ok])
+            # symmetric in exact arithmetic: keep it so to round-off
+            sub[ok] = 0.5 * (sub[ok] + np.swapaxes(sub[ok], 1, 2))
         out[idx] = sub
     return out
