@@ -220,6 +220,9 @@ class MeshView:
         -------
         ndarray (dim, dim, nfaces)
         """
+        memo = getattr(self, "_faces_memo", None)
+        if memo is not None and memo[0] == average and memo[1].shape == K.shape and np.array_equal(memo[1], K):
+            return memo[2].copy()
         a, b = self.face_cells
         b = np.where(b < 0, a, b)
         Ka = np.moveaxis(K[:, :, a], -1, 0)
@@ -230,7 +233,10 @@ class MeshView:
             Kf = _harmonic(Ka, Kb)
         else:
             raise InputError(f"unknown face average {average!r}; use 'harmonic' or 'arithmetic'")
-        return np.moveaxis(Kf, 0, -1)
+        Kf = np.ascontiguousarray(np.moveaxis(Kf, 0, -1))
+        # the solvent solve asks for the same faces three times (divergence, matrix, inflow)
+        self._faces_memo = (average, np.array(K, float), Kf.copy())
+        return Kf
 
 
 def _harmonic(Ka, Kb):
