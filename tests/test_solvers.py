@@ -93,8 +93,30 @@ def test_pardiso_falls_back_on_error(monkeypatch):
 
     def boom(A, b):
         raise RuntimeError("simulated PARDISO failure")
+    monkeypatch.setattr(solvers._PARDISO, "_call_pardiso", boom)
     monkeypatch.setattr(solvers._PARDISO, "solve", boom)
     np.testing.assert_allclose(K @ solve(K, b), b, atol=1e-14)
+
+
+@pytest.mark.skipif("pardiso" not in available_solvers(), reason="pypardiso not installed")
+def test_pardiso_reuses_analysis_and_stays_exact(systems):
+    K, b, _ = systems[302.0]
+    solve = get_solver("pardiso")
+    solvers.release_pardiso()
+    x1 = solve(K, b)
+    key = solvers._PARDISO_PATTERN
+    assert key is not None
+    K2 = sp.csr_matrix(K, copy=True)
+    rows = np.repeat(np.arange(K2.shape[0]), np.diff(K2.indptr))
+    f = 1.0 + 0.05 * np.cos(np.arange(K2.shape[0]))
+    K2.data *= f[rows] * f[K2.indices]  # same pattern, other (still symmetric) values
+    x2 = solve(K2, b)  # reuses the ordering
+    assert solvers._PARDISO_PATTERN == key
+    for M, x in ((K, x1), (K2, x2)):
+        ref = sp.linalg.spsolve(sp.csc_matrix(M), b)
+        assert np.linalg.norm(x - ref) <= 1e-8 * np.linalg.norm(ref)
+    solvers.release_pardiso()
+    assert solvers._PARDISO_PATTERN is None
 
 
 def test_missing_optional_solver_message(monkeypatch):

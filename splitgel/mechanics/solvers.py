@@ -13,8 +13,11 @@ splitgel[pardiso]``; MKL is about 1 GB installed, so splitgel does not depend
 on it).  It factorises with pivoting (real unsymmetric mode, which also
 handles the indefinite tangents met far from equilibrium) on both cores; on
 the 14.7k-dof benchmarks (16^3 Q1, 8^3 Q2 hexes) it solves in 0.8-1.0 s
-against 2.2-2.4 s for ``"superlu"`` measured side by side.  A poor residual or
-a failure falls back to ``"superlu"``.
+against 2.2-2.4 s for ``"superlu"`` measured side by side, and a further
+25-40 % less from the second solve on a sparsity pattern (Newton's tangents):
+the symbolic analysis is kept and reused.  A poor residual is retried with a
+fresh analysis; a failure falls back to ``"superlu"``.  The last factor stays
+in MKL's memory until the next solve or :func:`release_pardiso`.
 
 ``"auto"`` is ``"pardiso"`` where pypardiso is installed and the system has at
 least ``AUTO_PARDISO_MIN`` unknowns, else ``"superlu"`` (at 2187 dofs the two
@@ -31,6 +34,7 @@ which case, or when it does not reach its tolerance, the solve falls back to
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import warnings
 
@@ -78,33 +82,65 @@ def _have(module):
 
 
 _PARDISO = None  # one PyPardisoSolver per process: creating one costs ~0.4 s (library search)
+_PARDISO_PATTERN = None  # sparsity pattern of the analysis it holds
+
+
+def _pattern_key(A):
+    return (A.shape, hashlib.sha1(A.indptr).hexdigest(), hashlib.sha1(A.indices).hexdigest())
+
+
+def _pardiso_call(solver, A, b, reuse):
+    """Factorise and solve; ``reuse``: keep the symbolic analysis (ordering) of the last call."""
+    if hasattr(solver, "_call_pardiso"):
+        solver._check_A(A)
+        b = solver._check_b(A, b)
+        solver.set_phase(23 if reuse else 13)
+        return solver._call_pardiso(A, b)
+    return solver.solve(A, b)  # pypardiso without the private entry point: analyse every time
 
 
 def _pardiso_factory():
     import pypardiso  # optional; see module docstring
 
     def pardiso(A, b):
-        global _PARDISO
+        global _PARDISO, _PARDISO_PATTERN
         if _PARDISO is None:
             _PARDISO = pypardiso.PyPardisoSolver(mtype=11)
         solver = _PARDISO
-        A = sp.csr_matrix(A)
-        b = np.asarray(b, dtype=float)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # pypardiso's "converting to CSR/float64" notes
-                x = np.asarray(solver.solve(A, b)).ravel()
-            if _good(A, x, b):
-                return x
-            log.info("pardiso: poor residual, falling back to SuperLU")
-        except Exception as exc:  # PyPardisoError: singular or out of memory
-            log.info("pardiso failed (%s), falling back to SuperLU", exc)
-        finally:
-            # A Newton tangent is solved once and then replaced: release the
-            # factor, so that no state is kept between calls (or mechanics objects).
-            solver.free_memory(everything=True)
+        A = sp.csr_matrix(A, dtype=float)
+        A.sort_indices()
+        b = np.ascontiguousarray(b, dtype=float)
+        key = _pattern_key(A)
+        # Newton tangents share one pattern: the ordering (METIS, 25-40 % of a
+        # solve at 14.7k dofs) is computed once and reused; the numerical
+        # factorisation is redone each call.  The factor stays in MKL's memory
+        # until the next call or release_pardiso().
+        for reuse in ((True, False) if key == _PARDISO_PATTERN else (False,)):
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")  # pypardiso's conversion notes
+                    x = np.asarray(_pardiso_call(solver, A, b, reuse)).ravel()
+                _PARDISO_PATTERN = key
+                if _good(A, x, b):
+                    return x
+                log.info("pardiso: poor residual (reused analysis: %s)", reuse)
+            except Exception as exc:  # PyPardisoError: singular or out of memory
+                log.info("pardiso failed (%s)", exc)
+                release_pardiso()
+        log.info("pardiso: falling back to SuperLU")
         return _superlu_symmetric(A, b)
     return pardiso
+
+
+def release_pardiso():
+    """Free MKL PARDISO's factor and analysis (if any)."""
+    global _PARDISO_PATTERN
+    _PARDISO_PATTERN = None
+    if _PARDISO is not None:
+        try:
+            _PARDISO.free_memory(everything=True)
+        except Exception:  # pragma: no cover - nothing held
+            pass
 
 
 def _cg_amg_factory(near_nullspace=None, tol=1e-10, maxiter=200):
