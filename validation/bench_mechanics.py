@@ -6,7 +6,9 @@ iteration toward 283 K (whose tangent is indefinite: the gel at the 303 K state
 is compressed at 283 K), for every linear solver available; then a full Newton
 solve of a 3 K step (303 -> 300 K) with its iteration count and residual
 history (the same for every solver when each linear solve is exact enough for
-Newton's quadratic convergence).  Targets
+Newton's quadratic convergence) and its mean time per linear solve (pardiso
+reuses its ordering from the second solve on a pattern, so the first
+iteration above is its slowest).  Targets
 (reported, not asserted): < 2 s per iteration for Q1, < 3 s for Q2 on a 2-core
 machine (wall time; the CPU time of the solve is reported too, a load-independent
 figure for the single-threaded solvers).  Solvers: ``superlu`` (scipy), ``pardiso`` (optional pypardiso/MKL),
@@ -39,6 +41,7 @@ def _newton_row(mech, T):
     r = res.residual_norms
     return {"newton_converged": bool(res.converged), "newton_iterations": int(res.iterations),
             "newton_s": res.time_assembly + res.time_solve, "newton_solve_s": res.time_solve,
+            "newton_solve_per_it_s": res.time_solve / max(res.iterations, 1),
             "newton_residuals": " ".join(f"{v:.1e}" for v in r)}
 
 
@@ -74,7 +77,7 @@ def run(out: Path, quick: bool = False) -> Report:
     best = {o: min((r["iteration_s"], r["solver"]) for r in rows if r["order"] == o) for o in TARGETS}
     per = "; ".join(f"{r['mesh']} Q{r['order']} {r['solver']}: {r['iteration_s']:.2f} s "
                     f"(solve {r['solve_s']:.2f} s wall, {r['solve_cpu_s']:.2f} s CPU), Newton 303->300 K {r['newton_iterations']} it "
-                    f"{r['newton_s']:.1f} s" for r in rows)
+                    f"{r['newton_s']:.1f} s ({r['newton_solve_per_it_s']:.2f} s per solve)" for r in rows)
     missing = [s for s in ("pardiso", "cg-amg") if s not in available_solvers()]
     summary = (f"Best time per Newton iteration: Q1 {best[1][0]:.2f} s with {best[1][1]} (target {TARGETS[1]} s), "
                f"Q2 {best[2][0]:.2f} s with {best[2][1]} (target {TARGETS[2]} s); the linear solve dominates. "

@@ -53,7 +53,7 @@ AUTO_PARDISO_MIN = 4000
 ACCEPT = 1e-8
 
 
-def _good(A, x, b, tol=ACCEPT):
+def _good(A, x, b, tol=ACCEPT):  # also used by gel_mechanics._SymmetricLU: keep the signature
     return bool(np.all(np.isfinite(x)) and np.linalg.norm(A @ x - b) <= tol * np.linalg.norm(b))
 
 
