@@ -88,3 +88,17 @@ def test_newton_stop_names_the_cell(tmp_path):
     s = _run(tmp_path, "cube_method2.toml", "initial.T=310.0", "bath.T=297.0")
     assert s["status"] == "failed"
     assert "element=" in s["message"] or "cell=" in s["message"], s["message"]
+
+
+@pytest.mark.xfail(strict=True, reason="bug: heat transport on a distorted hex mesh (mesh.distort = 0.3) is not "
+                                       "monotone: cell T leaves [283, 303] K (up to ~670 K by tbar = 5e-4)")
+def test_heat_on_distorted_mesh_keeps_the_maximum_principle(tmp_path):
+    from splitgel.cli import main
+
+    args = ["run", str(ROOT / "studies" / "cube_heat_only.toml"), "--out", str(tmp_path), "--quiet"]
+    for s in ("mesh.cells=[3, 3, 3]", "mesh.distort=0.3", "time.end=5e-4", "output.figures=false",
+              "output.checkpoint_every=0"):
+        args += ["--set", s]
+    assert main(args) == 0
+    lo, hi = _stability().field_ranges(tmp_path)["T"]
+    assert 283.0 - 1e-6 <= lo and hi <= 303.0 + 1e-6, (lo, hi)

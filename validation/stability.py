@@ -7,11 +7,15 @@ ends the way its row says it should:
 * ``equilibrium``: the run stops at equilibrium and every probe's stretch J^(1/3) is within
   ``tol`` of the analytic homogeneous state (MODEL.md section 5, computed with
   :func:`splitgel.equilibrium.free_swelling` at the bath T and mu);
-* ``end``: the run reaches ``time.end`` (short windows at tiny steps), with mu/T inside the
-  bounds set by the initial and bath values (maximum principle);
+* ``end``: the run reaches ``time.end`` (short windows), with mu/T inside the bounds set by
+  the initial and bath values (maximum principle);
 * ``stop``: a clean diagnosed stop: status "failed" and a message that says where (a time
   or a load value, and a cell or quantity) and why;
-* ``either``: equilibrium (checked as above) or a clean diagnosed stop.
+* ``either``: equilibrium (checked as above) or a clean diagnosed stop;
+* ``near``: (bath T on a turning point) equilibrium or ``time.end`` with every probe within ``tol``
+  (the relaxation onto a fold is algebraic, so the stop_tol test may never fire), or a diagnosed stop.
+
+``end`` also checks the maximum principle on every cell of every fields.xdmf frame.
 
 Independently of the outcome, nothing non-finite may reach the run directory:
 history.csv, summary.json (where NaN would be written as null) and every frame of
@@ -111,7 +115,7 @@ CASES = [
          note="as above, heat-driven"),
     dict(name="distorted mesh 0.3 (3^3), heat only", scene="cube_heat_only.toml",
          sets=["mesh.cells=[3, 3, 3]", "mesh.distort=0.3", "output.every=1", "output.figures=false",
-               "output.checkpoint_every=0", "time.end=0.01"],
+               "output.checkpoint_every=0", "time.end=5e-4"],
          expect="end", tol=None, quick=False, timeout=90,
          note="the heat transport alone on the distorted mesh: T must stay in [283, 303] K"),
     dict(name="coarse mesh 1^3, method 1", scene=M1,
@@ -125,12 +129,13 @@ CASES = [
          note="dmu/dJ = 0 at the end point: Newton's tangent is singular there"),
     dict(name="transient: bath.T on the collapsed fold 304.7376824 K", scene=M2,
          sets=CUBE2 + ["initial.T=310.0", "bath.T=304.7376824"],
-         expect="either", tol=2e-3, quick=False,
-         note="cooling from 310 K onto the collapsed branch's turning point (J = 1.758)"),
+         expect="near", tol=2e-3, quick=False,
+         note="cooling from 310 K onto the collapsed branch's turning point (J = 1.758); 'near': at a fold the "
+              "approach is algebraic, not exponential, so time.end within tol also counts"),
     dict(name="transient: bath.T on the collapsed fold, method 1", scene=M1,
          sets=CUBE2 + ["initial.T=310.0", "bath.T=304.7376824", "time.end=200.0"],
-         expect="either", tol=2e-3, quick=False,
-         note="the capacity dJ/dmu is infinite at the fold"),
+         expect="near", tol=2e-3, quick=False,
+         note="the capacity dJ/dmu is infinite at the fold; 'near' as above"),
 ]
 
 
@@ -198,6 +203,26 @@ def nonfinite_in_outputs(out: Path) -> list[str]:
                     if not np.all(np.isfinite(np.asarray(arr, dtype=float))):
                         bad.append(f"fields.xdmf frame {k} (t={t}) {name}")
     return bad
+
+
+def field_ranges(out: Path) -> dict:
+    """Smallest and largest cell value of mu and T over every fields.xdmf frame."""
+    xdmf = out / "fields.xdmf"
+    ranges = {}
+    if not xdmf.exists():
+        return ranges
+    import meshio
+
+    with meshio.xdmf.TimeSeriesReader(str(xdmf)) as reader:
+        reader.read_points_cells()
+        for k in range(reader.num_steps):
+            _, _, cd = reader.read_data(k)
+            for name in ("mu", "T"):
+                if name in cd:
+                    v = np.concatenate([np.ravel(a) for a in cd[name]])
+                    lo, hi = ranges.get(name, (np.inf, -np.inf))
+                    ranges[name] = (min(lo, float(v.min())), max(hi, float(v.max())))
+    return ranges
 
 
 def read_history(out: Path) -> dict:
@@ -293,26 +318,27 @@ def run_case(case: dict, out: Path, timeout: float = 600.0) -> dict:
     ok_end = False
     bounds_note = ""
     if expect == "end" and status == "ok" and "time.end" in msg:
-        h = read_history(out)
-        mu_cols = [k for k in h if k.endswith(".mu")]
-        T_cols = [k for k in h if k.endswith(".T") and k != "T"]
+        # maximum principle: every cell's mu and T between its initial and bath values (all frames)
+        ranges = field_ranges(out)
         ok_end = True
-        if mu_cols:
+        if "diffusion" in scene["scene"]["physics"] and "mu" in ranges:
             from splitgel.run.setup import bath_jump_mu, initial_stretches
             from splitgel.scene import gel_of
 
             mu0 = bath_jump_mu(initial_stretches(scene, gel_of(scene)), scene["bath"]["T"], gel_of(scene))
             lo, hi = min(mu0, scene["bath"]["mu"]), max(mu0, scene["bath"]["mu"])
-            vals = np.concatenate([h[k] for k in mu_cols])
+            vlo, vhi = ranges["mu"]
             slack = 1e-9 * (hi - lo)
-            ok_end &= bool(np.all(vals >= lo - slack) and np.all(vals <= hi + slack))
-            bounds_note = f"probe mu in [{vals.min():.6g}, {vals.max():.6g}] vs bounds [{lo:.6g}, {hi:.6g}]"
-        if T_cols:
+            ok_end &= vlo >= lo - slack and vhi <= hi + slack
+            bounds_note = f"cell mu in [{vlo:.6g}, {vhi:.6g}] vs bounds [{lo:.6g}, {hi:.6g}]"
+        if "heat" in scene["scene"]["physics"] and "T" in ranges:
             lo, hi = sorted((scene["initial"]["T"], scene["bath"]["T"]))
-            vals = np.concatenate([h[k] for k in T_cols])
-            ok_end &= bool(np.all(vals >= lo - 1e-6) and np.all(vals <= hi + 1e-6))
-            bounds_note += f"probe T in [{vals.min():.6g}, {vals.max():.6g}] K vs bounds [{lo:g}, {hi:g}]"
-    passed = {"equilibrium": ok_eq, "stop": ok_stop, "either": ok_eq or ok_stop, "end": ok_end}[expect]
+            vlo, vhi = ranges["T"]
+            ok_end &= vlo >= lo - 1e-6 and vhi <= hi + 1e-6
+            bounds_note += f"cell T in [{vlo:.6g}, {vhi:.6g}] K vs bounds [{lo:g}, {hi:g}]"
+    ok_near = status == "ok" and err is not None and err <= (case["tol"] or 0)
+    passed = {"equilibrium": ok_eq, "stop": ok_stop, "either": ok_eq or ok_stop, "end": ok_end,
+              "near": ok_near or ok_stop}[expect]
     passed = passed and not bad and not timed_out
     expected_code = 0 if status == "ok" else 1
     if not timed_out and proc.returncode != expected_code:
