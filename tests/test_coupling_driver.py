@@ -220,10 +220,13 @@ def monolithic_step(mu_n, J_n, dt, n, T=T_COLD, mu_bath=0.0):
 
 # --- (1) fixed-stress converges to the monolithic solution ------------------------------
 
+@pytest.mark.parametrize("anderson, beta", [(0, 1.0), (3, 1.0), (0, 0.7), (3, 0.7)])
 @pytest.mark.parametrize("dt", [0.05, 2.0])
-def test_converged_fixed_stress_step_is_the_monolithic_step(dt):
+def test_converged_fixed_stress_step_is_the_monolithic_step(dt, anderson, beta):
+    """Acceleration (Anderson depth, stabiliser scale) changes the path, not the fixed point."""
     n = 5
-    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=200, tol=1e-13)
+    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=200, tol=1e-13, fs_anderson=anderson,
+                      fs_beta=beta)
     drv, st0 = cooled_gel(n, ctl)
     steps = list(drv.run(st0))
     assert len(steps) == 2 and steps[-1][0] == pytest.approx(dt, rel=1e-14)
@@ -234,6 +237,7 @@ def test_converged_fixed_stress_step_is_the_monolithic_step(dt):
     assert np.max(np.abs(mu_ref - st0.mu)) > 1e-4    # the step moved something
     assert np.max(np.abs(new.mu - mu_ref)) < 1e-8 * abs(MU_INIT)
     assert np.max(np.abs(new.fields["J"] / J_ref - 1)) < 1e-8
+    assert abs(new.content - st0.content - new.inflow_integral) < 1e-11 * abs(new.content - st0.content)
 
 
 def test_one_fixed_stress_iteration_is_not_the_monolithic_step():
@@ -531,7 +535,17 @@ def test_stop_tol_works_when_only_the_bath_temperature_jumps():
     "the ledger is off by ~1.5e-8 at tol = 1e-12 on the first step"))
 def test_mass_ledger_without_solver_inflow():
     n, dt = 8, 1e-4
-    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-12)
+    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-12, fs_anderson=0)
+    drv, st0 = cooled_gel(n, ctl, solvent=ToySolvent(n, report_inflow=False))
+    new = last(drv.run(st0))[1]
+    assert new.mass_error < 1e-9
+
+
+def test_mass_ledger_without_solver_inflow_anderson():
+    """The Anderson loop accepts the state the last transport solve started from, so the
+    fallback inflow (of that state's fields) is the solve's own boundary term."""
+    n, dt = 8, 1e-4
+    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-12, fs_anderson=3)
     drv, st0 = cooled_gel(n, ctl, solvent=ToySolvent(n, report_inflow=False))
     new = last(drv.run(st0))[1]
     assert new.mass_error < 1e-9

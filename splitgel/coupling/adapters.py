@@ -18,6 +18,9 @@ class SolventAdapter:
         return self.transport.solve(dt, Jp_iter, Jp_old, J, Cinv_p, cap, self.J0, mu_iter=mu_iter,
                                     extra_rate=extra_rate)
 
+    def forget_factorizations(self):
+        self.transport.forget_factorizations()
+
     def content(self, Jp) -> float:
         return self.transport.content(Jp)
 
@@ -30,6 +33,9 @@ class HeatAdapter:
 
     def __init__(self, transport):
         self.transport = transport
+
+    def forget_factorizations(self):
+        self.transport.forget_factorizations()
 
     def solve(self, dt, T_old, J, Jp, Cinv_p):
         self.transport.T_old = T_old

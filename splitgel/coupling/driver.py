@@ -58,7 +58,7 @@ class StepControl:
     #: the same fixed point (and the same mass residual criterion), only the rate changes
     fs_beta: float = 1.0
     #: Anderson acceleration depth of the fixed-stress iteration on mu (0 = plain iteration)
-    fs_anderson: int = 0
+    fs_anderson: int = 3
     #: modified Newton in the mechanics (keep its tangent factorisation between solves)
     reuse_factorization: bool = True
 
@@ -218,6 +218,12 @@ class OperatorSplit:
 
     # -- one step ------------------------------------------------------------
     def step(self, state: CoupledState, dt: float):
+        # kept factorisations serve the iterations of one step only: a step then depends on
+        # its start state alone, so a resumed run repeats the original bit for bit
+        for port in (self.mech, self.solvent, self.heat):
+            forget = getattr(port, "forget_factorizations", None)
+            if forget is not None:
+                forget()
         totals = dict(state.totals)
         stats = {"fs_iterations": 0, "newton_iterations": 0}
         fields_n = state.fields

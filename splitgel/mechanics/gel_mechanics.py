@@ -263,6 +263,11 @@ class GelMechanics:
         return float(np.sum(law.energy(F, mu, T, self.gel) * scale * self.dx / self.J0))
 
     # -- solve ----------------------------------------------------------------------
+    def forget_factorizations(self):
+        """Drop the kept tangent factorisation (the next Newton step factorises afresh)."""
+        if self._factors is not None:
+            self._factors.clear()
+
     def reuse_factorization(self, on=True) -> bool:
         """Switch modified Newton on (kept SuperLU factorisation; ``"superlu"`` only).
 

@@ -91,6 +91,10 @@ class HeatTransport:
                              max_sweeps=max_sweeps, face_average=face_average, name="T")
         self.T_old = self.view.cell_values(T0, "T0").copy()
 
+    def forget_factorizations(self):
+        """Drop kept factorisations (see :meth:`FVOperator.forget_factorizations`)."""
+        self.op.forget_factorizations()
+
     @property
     def T(self) -> np.ndarray:
         """Latest temperature per cell (K): the last :meth:`step`, or the accepted one."""

@@ -110,6 +110,11 @@ class FVOperator:
         self.fast = bool(fast)
         self._lin = _LinearFV(self) if self.fast else None
 
+    def forget_factorizations(self):
+        """Drop the kept LU preconditioner (the next Krylov solve factorises afresh)."""
+        if self._lin is not None:
+            self._lin._lu = None
+
     # -- face quantities ---------------------------------------------------------------------
     def face_tensor(self, K_cell) -> np.ndarray:
         """Face tensor (dim, dim, nfaces) interpolated from cells (unweighted)."""

@@ -97,6 +97,11 @@ class SolventTransport:
         self._pending = None
 
     # -- fields ------------------------------------------------------------------------------
+    def forget_factorizations(self):
+        """Drop kept factorisations (see :meth:`FVOperator.forget_factorizations`)."""
+        self.op.forget_factorizations()
+        self.inc.forget_factorizations()
+
     @property
     def mu(self) -> np.ndarray:
         """Latest mu per cell (the last solve; after :meth:`accept`, the accepted one)."""
