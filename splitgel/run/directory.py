@@ -89,7 +89,7 @@ class RunDirectory:
 
     # -- history -------------------------------------------------------------
     def history_row(self, row: dict) -> None:
-        """Append one row to history.csv and flush it to disk."""
+        """Append one row to history.csv and flush it (a killed process loses nothing flushed)."""
         if self._history is None:
             self._open_history(list(row))
         missing = [k for k in self._columns if k not in row]
@@ -97,7 +97,6 @@ class RunDirectory:
             raise KeyError(f"history row lacks {missing}")
         self._writer.writerow({k: _fmt(row[k]) for k in self._columns})
         self._history.flush()
-        os.fsync(self._history.fileno())
         self.rows += 1
 
     def _open_history(self, columns):

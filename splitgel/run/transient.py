@@ -20,6 +20,7 @@ from ..errors import NumericalFailure
 from ..scene import gel_of
 from .directory import RunDirectory
 from .frames import FieldWriter
+from .interrupt import stop_between_steps
 from .setup import bath_jump_mu, build_mesh, containing_elements, initial_stretches, probe_points
 from .static import build_mechanics
 
@@ -29,7 +30,9 @@ log = logging.getLogger(__name__)
 def _control(scene) -> StepControl:
     t = scene["time"]
     return StepControl(t_end=t["end"], dt0=t["dt0"], dt_min=t["dt_min"], dt_max=t["dt_max"],
-                       growth=t["growth"], max_change=t["max_change"], iterations=t["iterations"], tol=t["tol"], stop_tol=t["stop_tol"])
+                       growth=t["growth"], max_change=t["max_change"], iterations=t["iterations"],
+                       tol=t["tol"], stop_tol=t["stop_tol"], fs_anderson=t["fs_anderson"], fs_beta=t["fs_beta"],
+                       reuse_factorization=scene["solver"]["reuse_factorization"])
 
 
 class TransientRun:
@@ -113,6 +116,26 @@ class TransientRun:
         return row
 
 
+def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, stop, box):
+    """Consume the integrator; ``box["last"]`` is always a state whose outputs are all written."""
+    first = True
+    for t, s in tr.split.run(state):
+        if first and resume:
+            first = False
+            continue  # the checkpointed state is already in history and fields
+        first = False
+        rd.history_row(tr.row(s))
+        if writer and (s.step % outcfg["every"] == 0 or s.t >= scene["time"]["end"] * (1 - 1e-12)):
+            writer.write(s.t, s.u, s.fields, s.mu, s.T)
+        box["last"] = s
+        if outcfg["checkpoint_every"] and s.step % outcfg["checkpoint_every"] == 0:
+            checkpoint(s)
+        progress.update(f"tbar = {s.t:.4g}  dt = {s.stats.get('dt', 0):.3g}  "
+                        f"fs {s.stats.get('fs_iterations', 0)}  newton {s.stats.get('newton_iterations', 0)}")
+        if stop.requested:
+            return
+
+
 def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
     rd = RunDirectory(out, scene, resume=resume)
     tr = TransientRun(scene)
@@ -126,40 +149,33 @@ def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
         state, keep = tr.initial_state(), None
     writer = FieldWriter(rd, tr.mesh, tr.mech if tr.has_mech else None, keep_frames=keep) \
         if outcfg["xdmf"] else None
-    status, message, last = "ok", "", state
+    status, message = "ok", ""
+    box = {"last": state}  # the newest state whose history row and frame are written
 
     def checkpoint(s):
         rd.write_checkpoint(s.arrays(), {**s.scalars(), "frames": writer.frames if writer else 0,
                                          "wall_time_s": rd.elapsed()})
 
     try:
-        first = True
-        for t, s in tr.split.run(state):
-            if first and resume:
-                first = False
-                continue  # the checkpointed state is already in history and fields
-            first = False
-            rd.history_row(tr.row(s))
-            if writer and (s.step % outcfg["every"] == 0 or s.t >= scene["time"]["end"] * (1 - 1e-12)):
-                writer.write(s.t, s.u, s.fields, s.mu, s.T)
-            last = s
-            if outcfg["checkpoint_every"] and s.step % outcfg["checkpoint_every"] == 0:
-                checkpoint(s)
-            progress.update(f"tbar = {s.t:.4g}  dt = {s.stats.get('dt', 0):.3g}  "
-                            f"fs {s.stats.get('fs_iterations', 0)}  newton {s.stats.get('newton_iterations', 0)}")
-        message = (f"reached equilibrium at tbar = {last.t:.6g}" if last.t < scene["time"]["end"] * (1 - 1e-12)
+        with stop_between_steps() as stop:
+            _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, stop, box)
+        if stop.requested:
+            raise KeyboardInterrupt
+        t_last = box["last"].t
+        message = (f"reached equilibrium at tbar = {t_last:.6g}" if t_last < scene["time"]["end"] * (1 - 1e-12)
                    else f"reached time.end = {scene['time']['end']:g}")
     except NumericalFailure as exc:
-        status, message = "failed", f"{exc}; saved up to tbar = {last.t:.6g} (checkpoint, history, fields)"
+        status = "failed"
+        message = f"{exc}; saved up to tbar = {box['last'].t:.6g} (checkpoint, history, fields)"
         log.error(message)
     except KeyboardInterrupt:
         status = "interrupted"
-        message = (f"interrupted at tbar = {last.t:.6g}; continue with: splitgel run SCENE --out {rd.path} "
-                   "--resume")
+        message = (f"interrupted at tbar = {box['last'].t:.6g}; continue with: splitgel run SCENE --out "
+                   f"{rd.path} --resume")
     finally:
+        last = box["last"]
         progress.done()
-        if last is not None:
-            checkpoint(last)
+        checkpoint(last)
         if writer and (not writer.series.frames or writer.series.frames[-1][0] < last.t):
             writer.write(last.t, last.u, last.fields, last.mu, last.T)
         if writer:

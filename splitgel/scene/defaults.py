@@ -61,6 +61,10 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                              "later steps are sized to keep it"),
         "iterations": (30, "fixed-stress iterations per step at most (1 = one-pass staggering)"),
         "tol": (1e-8, "coupled residual tolerance of the fixed-stress iterations"),
+        "fs_anderson": (3, "Anderson acceleration depth of the fixed-stress loop on mu (0: plain loop); "
+                           "the same fixed point, about half the iterations"),
+        "fs_beta": (1.0, "fixed-stress stabiliser = fs_beta x dJ/dmu at fixed (Ibar, sigma_m); any positive "
+                         "value has the same fixed point"),
         "stop_tol": (1e-5, "stop once every transport field is within stop_tol of its bath value, relative "
                            "to the initial jump (0: run to time.end)"),
     },
@@ -69,6 +73,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "newton_rtol": (1e-12, "Newton residual tolerance relative to a unit stress; keep it well below "
                                "time.tol times the drained stiffness, or small mu changes get no response"),
         "newton_maxit": (30, "Newton iterations at most"),
+        "reuse_factorization": (True, "transient runs: modified Newton reusing the mechanics factorisation "
+                                      "within a step (refactorised when a step contracts poorly)"),
         "transport": ("pcg", 'FiPy solver: "lu", "pcg" or "gmres" (pcg measured fastest: 45x LU at 32^3)'),
         "transport_tol": (1e-10, "FiPy solver tolerance"),
     },

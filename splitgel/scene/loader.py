@@ -195,6 +195,9 @@ def _check_values(doc: dict) -> None:
     _positive(doc, "time", "stop_tol", strict=False)
     if time["growth"] < 1.0:
         raise InputError(f"time.growth must be >= 1, got {time['growth']}")
+    _positive(doc, "time", "fs_beta")
+    if time["fs_anderson"] < 0:
+        raise InputError(f"time.fs_anderson must be >= 0, got {time['fs_anderson']}")
     if time["iterations"] < 1:
         raise InputError(f"time.iterations must be >= 1, got {time['iterations']}")
     if not time["dt_min"] <= time["dt0"] <= time["dt_max"]:
