@@ -63,7 +63,7 @@ CASES = [
          expect="either", tol=1e-3, quick=False,
          note="collapse across the transition; a dense skin forms at the bath faces"),
     dict(name="cooling 310->297 K, method 1", scene=M1,
-         sets=CUBE2 + ["initial.T=310.0", "bath.T=297.0", "time.end=200.0"],
+         sets=CUBE2 + ["initial.T=310.0", "bath.T=297.0", "time.end=800.0"],
          expect="either", tol=1e-3, quick=False,
          note="re-swelling from the collapsed state"),
     dict(name="heating 297->310 K, method 2", scene=M2,
