@@ -308,6 +308,17 @@ def test_one_pass_staggering_converges_first_order():
         assert 1.6 < r < 2.5, (errs, ratios)
 
 
+def test_one_pass_staggering_conserves_solvent_up_to_the_last_defect():
+    """One pass stores what the previous step's storage term missed: the ledger telescopes."""
+    st = _fixed_dt_run(0.25, iterations=1)
+    dx = 1.0 / 5
+    change = st.content - st.content0
+    assert abs(change - st.inflow_integral) == pytest.approx(abs(np.sum(dx * st.defect)), rel=1e-9, abs=1e-15)
+    assert abs(np.sum(dx * st.defect)) < 1e-3 * abs(change)
+    # the defect itself is not zero: one pass does not converge the split, it defers the error
+    assert np.max(np.abs(st.defect)) > 1e-9
+
+
 # --- (5) mechanics failures: cut-backs, then a clear NumericalFailure -------------------
 
 class FlakyMechanics(ToyMechanics):

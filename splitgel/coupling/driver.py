@@ -77,6 +77,9 @@ class CoupledState:
     content0: float = 0.0
     content: float = 0.0
     inflow_integral: float = 0.0
+    #: one-pass staggering only: per cell, the change of J' the last step's transport solve
+    #: did not account for; added to the next step's storage so that solvent is conserved
+    defect: np.ndarray | None = None
     stats: dict = field(default_factory=dict)
     totals: dict = field(default_factory=lambda: {"cutbacks": 0, "fs_iterations": 0, "newton_iterations": 0,
                                                   "transport": 0.0, "mechanics assembly": 0.0,
@@ -91,7 +94,10 @@ class CoupledState:
         return abs(change - self.inflow_integral) / scale if scale > 1e-14 * abs(self.content0) else 0.0
 
     def arrays(self) -> dict:
-        return {"u": self.u, "mu": self.mu, "T": self.T}
+        out = {"u": self.u, "mu": self.mu, "T": self.T}
+        if self.defect is not None:
+            out["defect"] = self.defect
+        return out
 
     def scalars(self) -> dict:
         return {"t": self.t, "dt": self.dt, "step": self.step, "content0": self.content0,
@@ -248,7 +254,8 @@ class OperatorSplit:
                 inflow = self.solvent.inflow(mu, fields["J"], fields["Jp"], fields["Cinv_p"])
             inflow_integral += dt * inflow
         new = replace(state, t=state.t + dt, step=state.step + 1, u=u, mu=mu, T=T_new, fields=fields,
-                      content=content, inflow_integral=inflow_integral, totals=totals)
+                      content=content, inflow_integral=inflow_integral, totals=totals,
+                      defect=stats.pop("defect", None))
         return new, stats
 
     def _mechanics(self, mu, T, u0, totals, stats, state, dt):
@@ -285,6 +292,10 @@ class OperatorSplit:
             # the temperature change drives J at fixed (mu, Ibar, sigma_m): MODEL.md section 7b
             dJdT = law.dJ_dT(fields_n["J"], fields_n["Ibar"], state.T, self.gel)
             extra = dJdT * (T_new - state.T) / (dt * self.J0)
+        if c.iterations == 1 and state.defect is not None:
+            # one pass: what the previous step's storage term missed is stored now (a one-step
+            # lag instead of a loss; the classic fixed-stress sequential split)
+            extra = state.defect / dt if extra is None else extra + state.defect / dt
         for k in range(c.iterations):
             cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
             # inside the spinodal the local capacity is negative; the stabiliser must stay positive
@@ -301,6 +312,10 @@ class OperatorSplit:
             resid = fields_new["Jp"] - fields_k["Jp"] - cap / self.J0 * (mu_new - mu_k)
             if extra is not None and k == 0:
                 resid = resid - extra * dt
+            if c.iterations == 1:
+                # this step's own unaccounted change (the carried one was stored above), so the
+                # per-step ledger errors telescope: content error = last defect only
+                stats["defect"] = resid + (state.defect if state.defect is not None else 0.0)
             resid = np.abs(resid)
             r = float(np.max(resid))
             mu_k, u_k, fields_k = mu_new, u_new, fields_new

@@ -96,7 +96,8 @@ class TransientRun:
         totals = dict(meta["totals"])
         return CoupledState(t=meta["t"], dt=meta["dt"], step=meta["step"], u=u, mu=mu, T=T, fields=fields,
                             content0=meta["content0"], content=meta["content"],
-                            inflow_integral=meta["inflow_integral"], totals=totals)
+                            inflow_integral=meta["inflow_integral"], totals=totals,
+                            defect=arrays.get("defect"))
 
     def row(self, state: CoupledState) -> dict:
         f = state.fields
