@@ -66,7 +66,7 @@ OVERRIDE_CASES = [
     ("initial T nan", M1, ["initial.T=nan"], "initial.T must be a finite number"),
     ("stretch word", M1, ["initial.stretch='banana'"], "initial.stretch must be"),
     ("faces not a list", M1, ["bath.faces='xmax'"], "bath.faces must be a list"),
-    ("no equilibrium at initial mu", M1, ["initial.mu=5.0"], "stable states"),
+    ("no equilibrium at initial mu", M1, ["initial.mu=5.0"], "no equilibrium state at initial.T"),
     ("initial T in the transition window", M1, ["initial.T=305.0"], "2 stable states"),
 ]
 
@@ -84,18 +84,13 @@ def test_unknown_key_in_scene_file(tmp_path, capsys):
     assert_one_clean_line(code, err, "did you mean 'material.Nv'")
 
 
-# meshio prints "Error: Couldn't read file\n<path> as either\nof ansys, gmsh" to stderr before its
-# sys.exit(1), and splitgel.mesh.io reports the SystemExit as ": 1" (four lines on stderr in all).
-MESHIO_NOISE = pytest.mark.xfail(strict=True, reason="bug: meshio's own multi-line error reaches stderr; "
-                                 "message ends in ': 1' (splitgel/mesh/io.py load)")
-
-
+# meshio prints "Error: Couldn't read file ..." to stderr before its sys.exit(1); splitgel.mesh.io
+# captures that and reports one line.
 @pytest.mark.parametrize("suffix,text", [
-    pytest.param(".msh", "$MeshFormat\nthis is not gmsh\n$EndMeshFormat\n$Nodes\ngarbage\n", marks=MESHIO_NOISE),
-    pytest.param(".vtk", "# vtk DataFile Version 2.0\nrubbish\nASCII\nDATASET NOTHING\n1 2 3\n",
-                 marks=MESHIO_NOISE),
+    (".msh", "$MeshFormat\nthis is not gmsh\n$EndMeshFormat\n$Nodes\ngarbage\n"),
+    (".vtk", "# vtk DataFile Version 2.0\nrubbish\nASCII\nDATASET NOTHING\n1 2 3\n"),
     (".msh", ""),
-    pytest.param(".vtu", "<VTKFile><garbage", marks=MESHIO_NOISE),
+    (".vtu", "<VTKFile><garbage"),
 ])
 def test_malformed_mesh_file_exit_2(tmp_path, capsys, suffix, text):
     f = tmp_path / f"bad{suffix}"
@@ -127,9 +122,7 @@ def _subprocess(tmp_path, *sets):
 @pytest.mark.parametrize("sets", [
     ["material.Nv=0"],
     ["bath.faces=['top']"],
-    pytest.param(["output.probes.Z=[9, 9, 9]"], marks=pytest.mark.xfail(
-        strict=True, reason="bug: without --quiet the mechanics' INFO log line reaches stderr (not a terminal) "
-                            "before the probe check, which runs only after the mechanics is built")),
+    ["output.probes.Z=[9, 9, 9]"],
 ], ids=["Nv=0", "bath face", "probe outside"])
 def test_subprocess_no_traceback(tmp_path, sets):
     """The real entry point, with logging at its default level (no --quiet, stderr not a terminal)."""

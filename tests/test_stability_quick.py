@@ -74,16 +74,12 @@ def _run(tmp_path, scene, *sets):
     return json.loads((tmp_path / "summary.json").read_text())
 
 
-@pytest.mark.xfail(strict=True, reason="bug: totals.dt_min_used starts at inf and is written as null "
-                                       "when no step is accepted (splitgel/coupling/driver.py totals)")
 def test_failed_first_step_writes_no_null(tmp_path):
     s = _run(tmp_path, "cube_method1.toml", "initial.T=297.0", "bath.T=310.0", "time.dt_min=1e-6")
     assert s["status"] == "failed" and s["steps"] == 0
     assert s["totals"]["dt_min_used"] is not None
 
 
-@pytest.mark.xfail(strict=True, reason="bug: a Newton non-convergence stop carries an empty where '()': "
-                                       "no cell, no quantity (splitgel/coupling driver / mechanics newton)")
 def test_newton_stop_names_the_cell(tmp_path):
     s = _run(tmp_path, "cube_method2.toml", "initial.T=310.0", "bath.T=297.0")
     assert s["status"] == "failed"

@@ -45,7 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     logging.basicConfig(
-        level=logging.DEBUG if args.verbose else (logging.WARNING if getattr(args, "quiet", False) else logging.INFO),
+        # INFO (what is being built, where a run stops) only for a person at a terminal
+        level=logging.DEBUG if args.verbose else (
+            logging.INFO if sys.stderr.isatty() and not getattr(args, "quiet", False) else logging.WARNING),
         format="%(levelname)s %(name)s: %(message)s",
     )
     if not args.verbose:

@@ -83,7 +83,7 @@ class CoupledState:
     stats: dict = field(default_factory=dict)
     totals: dict = field(default_factory=lambda: {"cutbacks": 0, "fs_iterations": 0, "newton_iterations": 0,
                                                   "transport": 0.0, "mechanics assembly": 0.0,
-                                                  "mechanics solve": 0.0, "dt_min_used": np.inf,
+                                                  "mechanics solve": 0.0, "dt_min_used": 0.0,
                                                   "dt_max_used": 0.0})
 
     @property
@@ -198,7 +198,8 @@ class OperatorSplit:
             new.stats = {**stats, "dt": dt}
             for k in ("fs_iterations", "newton_iterations"):
                 new.totals[k] += stats[k]
-            new.totals["dt_min_used"] = min(new.totals["dt_min_used"], dt)
+            first = new.totals["dt_max_used"] == 0.0
+            new.totals["dt_min_used"] = dt if first else min(new.totals["dt_min_used"], dt)
             new.totals["dt_max_used"] = max(new.totals["dt_max_used"], dt)
             state = new
             yield state.t, state
@@ -264,7 +265,14 @@ class OperatorSplit:
         totals["mechanics solve"] += getattr(res, "time_solve", 0.0)
         stats["newton_iterations"] += res.iterations
         if not res.converged:
-            raise StepFailed(f"mechanics did not converge ({res.message})", getattr(res, "where", {}) or {})
+            where = dict(getattr(res, "where", {}) or {})
+            if "cell" not in where and "element" not in where:
+                # no location from the solver: the cell whose mu or T moved most this step
+                # is where the equilibrium changed most
+                moved = np.abs(np.asarray(mu) - state.mu) if self.solvent is not None else \
+                    np.abs(np.asarray(T) - state.T)
+                where.update(cell=int(np.argmax(moved)), quantity="mechanics residual")
+            raise StepFailed(f"mechanics did not converge ({res.message})", where)
         fields = self.mech.cell_fields(res.u, mu, T)
         self._check_finite(fields, state, dt)
         return res.u, fields

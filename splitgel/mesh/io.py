@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import logging
+import contextlib
+import io
 from pathlib import Path
 
 import numpy as np
@@ -52,12 +54,16 @@ def load(path, boundaries=None, dim=None):
     path = Path(path)
     if not path.is_file():
         raise InputError(f"mesh file not found: {path}")
+    said = io.StringIO()
     try:
-        m = meshio.read(path)
+        # meshio prints its own complaint to stderr and calls sys.exit() when no reader
+        # recognises the file: keep that off the user's terminal, report it as one line
+        with contextlib.redirect_stderr(said), contextlib.redirect_stdout(said):
+            m = meshio.read(path)
     except (Exception, SystemExit) as exc:
-        # meshio raises many types, and calls sys.exit() when no reader
-        # recognises the file; all of them mean "bad file" here.
-        raise InputError(f"cannot read mesh file {path}: {exc or 'unknown or malformed format'}") from None
+        text = " ".join(said.getvalue().split())
+        why = str(exc) if not isinstance(exc, SystemExit) else ""
+        raise InputError(f"cannot read mesh file {path}: {why or text or 'unknown or malformed format'}") from None
 
     types = [c.type for c in m.cells]
     present = [t for t in _ORDER if t in types]

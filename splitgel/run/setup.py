@@ -57,7 +57,10 @@ def initial_stretches(scene: dict, gel: Gel) -> tuple[float, float, float]:
     eq = {"free": lambda: free_swelling(gel, mu), "uniaxial": lambda: uniaxial(gel, ini["lam0"], mu),
           "layer": lambda: layer(gel, ini["lam0"], mu)}[st]()
     states = [s for s in eq.states_at(T) if s.stable]
-    if len(states) != 1:
+    if not states:
+        raise InputError(f"initial.stretch = {st!r}: no equilibrium state at initial.T = {T} K, initial.mu = {mu} "
+                         "kT; give the stretches explicitly")
+    if len(states) > 1:
         raise InputError(f"initial.stretch = {st!r}: {len(states)} stable states at initial.T = {T} K "
                          "(inside the transition window); give the stretches explicitly")
     s = states[0]

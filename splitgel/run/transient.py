@@ -55,6 +55,9 @@ class TransientRun:
         axisym = scene["scene"]["kind"] == "axisymmetric"
         sv = scene["solver"]
         self.has_mech, self.has_diff, self.has_heat = "mechanics" in phys, "diffusion" in phys, "heat" in phys
+        # input checks first: nothing is built for a scene that is going to be refused
+        self.points = probe_points(scene, mesh)
+        self.probe_cells = containing_elements(mesh, self.points)
         if self.has_mech:
             self.mech = build_mechanics(scene, mesh, gel, F0)
         else:
@@ -82,8 +85,6 @@ class TransientRun:
                                    T_init=T_gel if self.has_heat else T1,
                                    mu_scale=max(abs(mu_bath - mu_gel), abs(mu_bath - bath_jump_mu(F0, T1, gel))),
                                    T_scale=abs(T1 - T0))
-        self.points = probe_points(scene, mesh)
-        self.probe_cells = containing_elements(mesh, self.points)
         self.time_scale_s = scene["scene"]["length_m"] ** 2 / gel.D
 
     def initial_state(self) -> CoupledState:

@@ -202,6 +202,8 @@ def _check_values(doc: dict) -> None:
         raise InputError(f"time.iterations must be >= 1, got {time['iterations']}")
     if not time["dt_min"] <= time["dt0"] <= time["dt_max"]:
         raise InputError("time steps must satisfy dt_min <= dt0 <= dt_max")
+    if doc["solver"]["newton_maxit"] < 1:
+        raise InputError(f"solver.newton_maxit must be >= 1, got {doc['solver']['newton_maxit']}")
     if doc["solver"]["transport"] not in ("lu", "pcg", "gmres"):
         raise InputError(f"solver.transport must be lu, pcg or gmres, got {doc['solver']['transport']!r}")
     if doc["output"]["every"] < 1 or doc["output"]["checkpoint_every"] < 0:
@@ -222,6 +224,19 @@ def _check_values(doc: dict) -> None:
         raise InputError("a static scene needs load.T (or load.mu): the path to follow")
     if doc["load"]["T"] and doc["load"]["mu"]:
         raise InputError("give load.T or load.mu, not both")
+    if "diffusion" in phys:
+        _check_bath_has_equilibrium(doc)
+
+
+def _check_bath_has_equilibrium(doc):
+    """A bath mu above what any swollen state can hold has no equilibrium: the gel swells forever."""
+    from ..equilibrium import free_swelling
+
+    gel = gel_of(doc)
+    T, mu = doc["bath"]["T"], doc["bath"]["mu"]
+    if not free_swelling(gel, mu).states_at(T):
+        raise InputError(f"bath.mu = {mu:g} kT at bath.T = {T:g} K: no swollen state is in equilibrium with it "
+                         "(the gel would take up solvent without bound); pure water is mu = 0")
 
 
 BC_WORDS = ("fixed", "symmetry", "roller", "free")
