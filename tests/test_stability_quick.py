@@ -86,8 +86,6 @@ def test_newton_stop_names_the_cell(tmp_path):
     assert "element=" in s["message"] or "cell=" in s["message"], s["message"]
 
 
-@pytest.mark.xfail(strict=True, reason="bug: heat transport on a distorted hex mesh (mesh.distort = 0.3) is not "
-                                       "monotone: cell T leaves [283, 303] K (up to ~670 K by tbar = 5e-4)")
 def test_heat_on_distorted_mesh_keeps_the_maximum_principle(tmp_path):
     from splitgel.cli import main
 

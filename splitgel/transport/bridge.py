@@ -149,6 +149,7 @@ class MeshView:
     cell_weight: np.ndarray = field(init=False)
     face_weight: np.ndarray = field(init=False)
     cell_measure: np.ndarray = field(init=False)
+    cell_volumes: np.ndarray = field(init=False)
 
     def __post_init__(self):
         self.fv = fipy_mesh(self.skmesh)
@@ -164,7 +165,11 @@ class MeshView:
         else:
             self.cell_weight = np.ones(nc)
             self.face_weight = np.ones(nf)
-        self.cell_measure = np.asarray(self.fv.cellVolumes) * self.cell_weight
+        # FiPy's cellVolumes come from face centres and normals, which is wrong for hexes
+        # with non-planar faces (a distorted 3^3 mesh gave a negative volume, the heat solve
+        # lost its maximum principle and reached 669 K): use the exact element volumes
+        self.cell_volumes = _element_volumes(self.skmesh)
+        self.cell_measure = self.cell_volumes * self.cell_weight
         fc = np.asarray(self.fv.faceCellIDs.filled(-1) if hasattr(self.fv.faceCellIDs, "filled")
                         else self.fv.faceCellIDs)
         #: (2, nfaces) adjacent cells; -1 marks the missing neighbour of a boundary face
@@ -260,3 +265,11 @@ def _harmonic(Ka, Kb):
             sub[ok] = 0.5 * (sub[ok] + np.swapaxes(sub[ok], 1, 2))
         out[idx] = sub
     return out
+
+
+def _element_volumes(skmesh) -> np.ndarray:
+    """Exact volumes (areas in 2-D) of linear quads / hexes: Gauss rule exact for det of the map."""
+    import skfem
+
+    elem = skfem.ElementHex1() if skmesh.p.shape[0] == 3 else skfem.ElementQuad1()
+    return skfem.CellBasis(skmesh, elem, intorder=3).dx.sum(axis=1)

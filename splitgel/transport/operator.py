@@ -103,7 +103,7 @@ class FVOperator:
         self._normals = np.asarray(fv.faceNormals)          # a -> b, outward on the boundary
         self._area = np.asarray(fv._faceAreas) * view.face_weight
         self._dist = np.asarray(fv._cellDistances)
-        self._volume = np.asarray(fv.cellVolumes)
+        self._volume = view.cell_volumes
         self._eq = None
         #: assemble and solve the same discrete system with scipy (see :class:`_LinearFV`)
         #: instead of FiPy's term machinery; FiPy stays the geometry and the reference
@@ -394,7 +394,7 @@ class _LinearFV:
         O = sp.csr_matrix((np.concatenate([np.ones(nf), -np.ones(fi.size)]),
                            (np.concatenate([a, b[fi]]), np.concatenate([np.arange(nf), fi]))),
                           shape=(nc, nf))
-        Vinv = sp.diags(1.0 / np.asarray(fv.cellVolumes, float))
+        Vinv = sp.diags(1.0 / op.view.cell_volumes)
         self.G = [(Vinv @ O @ sp.diags(proj[k]) @ Fv).tocsr() for k in range(dim)]
         self.g0 = [Vinv @ (O @ (proj[k] * fv0)) for k in range(dim)]
         avg = sp.csr_matrix((np.full(2 * fi.size, 0.5), (np.concatenate([fi, fi]),

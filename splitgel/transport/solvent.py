@@ -181,7 +181,7 @@ class SolventTransport:
         cap = np.maximum(cap, 0.0)
         a = cap / v.cell_values(J0, "J0") / dt
         M = self.mobility(J, Jp_iter, Cinv_p)
-        div_k = self.op.divergence_integral(M, mu_k) / (np.asarray(v.fv.cellVolumes) * v.cell_weight)
+        div_k = self.op.divergence_integral(M, mu_k) / v.cell_measure
         s = div_k - (Jp_iter - Jp_old) / dt
         if extra_rate is not None:
             s = s - v.cell_values(extra_rate, "extra_rate")
