@@ -113,6 +113,25 @@ class StepFailed(Exception):
         self.where = where or {}
 
 
+def _spinodal(cap, stats) -> np.ndarray:
+    """Cells whose local state is unstable (dJ/dmu < 0 at fixed Ibar, sigma_m); counted in stats."""
+    cells = np.flatnonzero(cap < 0)
+    stats["spinodal_cells"] = max(stats.get("spinodal_cells", 0), int(cells.size))
+    return cells
+
+
+def _not_converged(c, r, resid, spinodal) -> StepFailed:
+    why = (f"fixed-stress iterations did not converge in {c.iterations} "
+           f"(coupled mass residual {r:.3g} > tol {c.tol:g})")
+    where = {"quantity": "mass residual", "cell": int(np.argmax(resid))}
+    if spinodal.size:
+        # the usual reason: a negative local capacity makes the solvent balance anti-diffusive
+        why += (f"; {spinodal.size} cells are inside the spinodal (dJ/dmu < 0 at fixed stress: the volume "
+                "phase transition, which this model, without an interface energy, cannot resolve)")
+        where = {"quantity": "dJ/dmu < 0", "cell": int(spinodal[0])}
+    return StepFailed(why, where)
+
+
 def _finite(fields: dict) -> bool:
     return all(np.all(np.isfinite(v)) for v in fields.values())
 
@@ -198,6 +217,11 @@ class OperatorSplit:
             new.stats = {**stats, "dt": dt}
             for k in ("fs_iterations", "newton_iterations"):
                 new.totals[k] += stats[k]
+            if stats.get("spinodal_cells"):
+                if not new.totals.get("spinodal_cells"):
+                    log.warning("tbar = %.4g: %d cells inside the spinodal (dJ/dmu < 0 at fixed stress); the "
+                                "solvent balance is anti-diffusive there", new.t, stats["spinodal_cells"])
+                new.totals["spinodal_cells"] = max(new.totals.get("spinodal_cells", 0), stats["spinodal_cells"])
             first = new.totals["dt_max_used"] == 0.0
             new.totals["dt_min_used"] = dt if first else min(new.totals["dt_min_used"], dt)
             new.totals["dt_max_used"] = max(new.totals["dt_max_used"], dt)
@@ -306,6 +330,7 @@ class OperatorSplit:
             extra = state.defect / dt if extra is None else extra + state.defect / dt
         for k in range(c.iterations):
             cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
+            spinodal = _spinodal(cap, stats)
             # inside the spinodal the local capacity is negative; the stabiliser must stay positive
             cap = np.where(cap > 0, cap, np.abs(cap)) * c.fs_beta
             t0 = time.perf_counter()
@@ -332,9 +357,7 @@ class OperatorSplit:
                 # the boundary flux of the solve itself: exactly the discrete balance's boundary term
                 stats["inflow"] = getattr(info, "inflow", None)
                 return u_k, mu_k, fields_k
-        raise StepFailed(f"fixed-stress iterations did not converge in {c.iterations} "
-                         f"(coupled mass residual {r:.3g} > tol {c.tol:g})",
-                         {"quantity": "mass residual", "cell": int(np.argmax(resid))})
+        raise _not_converged(c, r, resid, spinodal)
 
     def _fixed_stress_anderson(self, state, dt, T_new, totals, stats):
         """Fixed-stress iterations with Anderson mixing of the mu given to the mechanics.
@@ -359,6 +382,7 @@ class OperatorSplit:
         r, resid = np.inf, None
         for k in range(c.iterations + 1):
             cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
+            spinodal = _spinodal(cap, stats)
             cap = np.where(cap > 0, cap, np.abs(cap)) * c.fs_beta
             t0 = time.perf_counter()
             ex = extra if k == 0 else None
@@ -393,9 +417,7 @@ class OperatorSplit:
             x = x_next
             u_k, fields_k = self._mechanics(x, T_new, u_k, totals, stats, state, dt)
             stats["fs_iterations"] = k + 1
-        raise StepFailed(f"fixed-stress iterations did not converge in {c.iterations} "
-                         f"(coupled mass residual {r:.3g} > tol {c.tol:g})",
-                         {"quantity": "mass residual", "cell": int(np.argmax(resid))})
+        raise _not_converged(c, r, resid, spinodal)
 
     def _heat_driven(self, state, dt, T_new, totals, stats):
         c = self.control
