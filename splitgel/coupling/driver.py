@@ -61,6 +61,8 @@ class StepControl:
     fs_anderson: int = 3
     #: modified Newton in the mechanics (keep its tangent factorisation between solves)
     reuse_factorization: bool = True
+    #: accepted steps at most (0: no limit): a run creeping at tiny steps stops with a diagnosis
+    max_steps: int = 0
 
 
 @dataclass
@@ -187,6 +189,8 @@ class OperatorSplit:
             if c.stop_tol > 0 and self.at_equilibrium(state):
                 log.info("equilibrium reached at tbar = %.6g", state.t)
                 break
+            if c.max_steps and state.step >= c.max_steps:
+                raise NumericalFailure(self._budget_message(state), {"t": state.t, "quantity": "steps"})
             dt = min(state.dt, c.dt_max, c.t_end - state.t)
             while True:
                 try:
@@ -227,6 +231,17 @@ class OperatorSplit:
             new.totals["dt_max_used"] = max(new.totals["dt_max_used"], dt)
             state = new
             yield state.t, state
+
+    def _budget_message(self, state: CoupledState) -> str:
+        tot = state.totals
+        msg = (f"time.max_steps = {self.control.max_steps} steps used up at tbar = {state.t:.6g} "
+               f"(last step {state.stats.get('dt', state.dt):.3g}, {tot['cutbacks']} cut-backs)")
+        if tot.get("spinodal_cells"):
+            cell = int(np.argmin(law.capacity(state.fields["J"], state.fields["Ibar"], state.T, self.gel)))
+            msg += (f": {tot['spinodal_cells']} cells entered the spinodal (dJ/dmu < 0 at fixed stress, e.g. "
+                    f"cell={cell}), where the solvent balance is anti-diffusive and the steps collapse; the "
+                    "volume phase transition needs an interface energy this model does not have")
+        return msg
 
     def _change(self, old: CoupledState, new: CoupledState) -> float:
         """Largest change of mu or T in the step, relative to its initial jump."""

@@ -31,7 +31,7 @@ def _control(scene) -> StepControl:
     t = scene["time"]
     return StepControl(t_end=t["end"], dt0=t["dt0"], dt_min=t["dt_min"], dt_max=t["dt_max"],
                        growth=t["growth"], max_change=t["max_change"], iterations=t["iterations"],
-                       tol=t["tol"], stop_tol=t["stop_tol"], fs_anderson=t["fs_anderson"], fs_beta=t["fs_beta"],
+                       tol=t["tol"], stop_tol=t["stop_tol"], max_steps=t["max_steps"], fs_anderson=t["fs_anderson"], fs_beta=t["fs_beta"],
                        reuse_factorization=scene["solver"]["reuse_factorization"])
 
 
@@ -169,7 +169,7 @@ def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
     except NumericalFailure as exc:
         status = "failed"
         message = f"{exc}; saved up to tbar = {box['last'].t:.6g} (checkpoint, history, fields)"
-        log.error(message)
+        log.info(message)
     except KeyboardInterrupt:
         status = "interrupted"
         message = (f"interrupted at tbar = {box['last'].t:.6g}; continue with: splitgel run SCENE --out "

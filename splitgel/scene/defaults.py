@@ -65,6 +65,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                            "the same fixed point, about half the iterations"),
         "fs_beta": (1.0, "fixed-stress stabiliser = fs_beta x dJ/dmu at fixed (Ibar, sigma_m); any positive "
                          "value has the same fixed point"),
+        "max_steps": (100000, "accepted steps at most (0: no limit); a run that creeps at tiny steps stops "
+                              "with a diagnosis instead of running for ever"),
         "stop_tol": (1e-5, "stop once every transport field is within stop_tol of its bath value, relative "
                            "to the initial jump (0: run to time.end)"),
     },

@@ -196,6 +196,8 @@ def _check_values(doc: dict) -> None:
     if time["growth"] < 1.0:
         raise InputError(f"time.growth must be >= 1, got {time['growth']}")
     _positive(doc, "time", "fs_beta")
+    if time["max_steps"] < 0:
+        raise InputError(f"time.max_steps must be >= 0, got {time['max_steps']}")
     if time["fs_anderson"] < 0:
         raise InputError(f"time.fs_anderson must be >= 0, got {time['fs_anderson']}")
     if time["iterations"] < 1:
