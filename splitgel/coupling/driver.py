@@ -328,17 +328,20 @@ class OperatorSplit:
             raise StepFailed("J <= 1 (drier than the dry network)", {"cell": cell, "quantity": "J",
                                                                      "value": float(J[cell])})
 
+    def _thermal_rate(self, state, T_new, dt):
+        """Rate of J' the temperature change drives at fixed (mu, Ibar, sigma_m) (MODEL.md 7b); None without heat."""
+        if self.heat is None:
+            return None
+        dJdT = law.dJ_dT(state.fields["J"], state.fields["Ibar"], state.T, self.gel)
+        return dJdT * (T_new - state.T) / (dt * self.J0)
+
     def _fixed_stress(self, state, dt, T_new, totals, stats):
         c = self.control
         if c.fs_anderson > 0 and c.iterations > 1:
             return self._fixed_stress_anderson(state, dt, T_new, totals, stats)
         fields_n = state.fields
         mu_k, u_k, fields_k = state.mu, state.u, fields_n
-        extra = None
-        if self.heat is not None:
-            # the temperature change drives J at fixed (mu, Ibar, sigma_m): MODEL.md section 7b
-            dJdT = law.dJ_dT(fields_n["J"], fields_n["Ibar"], state.T, self.gel)
-            extra = dJdT * (T_new - state.T) / (dt * self.J0)
+        extra = self._thermal_rate(state, T_new, dt)
         if c.iterations == 1 and state.defect is not None:
             # one pass: what the previous step's storage term missed is stored now (a one-step
             # lag instead of a loss; the classic fixed-stress sequential split)
@@ -389,10 +392,7 @@ class OperatorSplit:
         m = int(c.fs_anderson)
         fields_n = state.fields
         x, u_k, fields_k = state.mu, state.u, fields_n
-        extra = None
-        if self.heat is not None:
-            dJdT = law.dJ_dT(fields_n["J"], fields_n["Ibar"], state.T, self.gel)
-            extra = dJdT * (T_new - state.T) / (dt * self.J0)
+        extra = self._thermal_rate(state, T_new, dt)
         X, Gs = [], []  # histories of x_k and g_k
         r, resid = np.inf, None
         for k in range(c.iterations + 1):
