@@ -77,7 +77,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "newton_maxit": (30, "Newton iterations at most"),
         "reuse_factorization": (True, "transient runs: modified Newton reusing the mechanics factorisation "
                                       "within a step (refactorised when a step contracts poorly)"),
-        "transport": ("pcg", 'FiPy solver: "lu", "pcg" or "gmres" (pcg measured fastest: 45x LU at 32^3)'),
+        "transport": ("pcg", 'transport solver: "lu" (a fresh SuperLU each solve) or "pcg"/"gmres" (Krylov: '
+                             'GMRES preconditioned by a kept LU on the fast path, whose matrix is nonsymmetric)'),
         "transport_tol": (1e-10, "FiPy solver tolerance"),
     },
     "output": {
