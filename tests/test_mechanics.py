@@ -175,7 +175,9 @@ def test_cell_fields_probes_and_outputs():
     pts = np.array([[1.0, 1.0, 1.0], [0.5, 0.25, 0.0]])
     disp = mech.probes(pts)(res.u)
     assert np.allclose(disp, (l / 2.0 - 1.0) * pts)
-    assert np.allclose(mech.probe_J(pts)(res.u), l**3)
+    at = mech.point_values(pts)
+    assert np.allclose(at.J(res.u), l**3) and np.allclose(at.displacement(res.u), disp)
+    assert np.allclose(at.von_mises(res.u, np.zeros(2), np.full(2, 295.0)), 0.0, atol=1e-9)
     nd = mech.nodal_displacement(res.u)
     assert nd.shape == (27, 3) and np.allclose(nd, (l / 2.0 - 1.0) * mech.mesh.p.T)
 

@@ -30,9 +30,10 @@ def test_method2_cube_reaches_the_analytic_283K_state(tmp_path):
     assert run("cube_method2.toml", tmp_path) == 0
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["status"] == "ok" and "equilibrium" in s["message"]
-    # free-swelling stretch at 283 K, Nv = 0.01 (MODEL.md section 5)
+    # free-swelling stretch at 283 K, Nv = 0.01 (MODEL.md section 5); the stop leaves T within
+    # stop_tol x 20 K = 2e-4 K of the bath, i.e. up to 5e-6 in stretch (d lambda/dT ~ 0.023 / K)
     for p in "ABCD":
-        assert s["probes"][p]["stretch"] == pytest.approx(3.067311, abs=2e-6)
+        assert s["probes"][p]["stretch"] == pytest.approx(3.067311, abs=5e-6)
         assert s["probes"][p]["T"] == pytest.approx(283.0, abs=1e-3)
     assert s["final"]["volume_ratio"] == pytest.approx((3.067311 / 2.200703) ** 3, rel=1e-5)
     assert set(s["timings"]) == {"transport", "mechanics assembly", "mechanics solve", "other"}
@@ -46,7 +47,8 @@ def test_method2_cube_reaches_the_analytic_283K_state(tmp_path):
         points, cells = reader.read_points_cells()
         t, pd, cd = reader.read_data(reader.num_steps - 1)
     assert pd["displacement"].shape == (len(points), 3)
-    assert np.allclose(cd["J"][0], s["final"]["J_mean"], rtol=1e-6)
+    # the last frame is the final state (its cell mean is the summary's J_mean)
+    assert np.mean(cd["J"][0]) == pytest.approx(s["final"]["J_mean"], rel=1e-12)
 
 
 def test_method1_cube_conserves_solvent(tmp_path):

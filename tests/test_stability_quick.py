@@ -98,9 +98,11 @@ def test_heat_on_distorted_mesh_keeps_the_maximum_principle(tmp_path):
     assert 283.0 - 1e-6 <= lo and hi <= 303.0 + 1e-6, (lo, hi)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: heating a swollen gel past the transition (297 -> 310 K, method 1) "
-                                       "puts it in the spinodal (dJ/dmu < 0): steps are accepted with a mass error "
-                                       "of ~0.1 and mu moving away from the bath, instead of a diagnosed stop")
 def test_spinodal_start_conserves_solvent_or_stops(tmp_path):
+    # heating a swollen gel past the transition (297 -> 310 K, method 1) puts it in the spinodal
+    # (dJ/dmu < 0); once accepted with a mass error of ~0.1, now the ledger carries each step's
+    # unbooked change and the local error test rejects the anti-diffusive growth: a diagnosed stop
     s = _run(tmp_path, "cube_method1.toml", "initial.T=297.0", "bath.T=310.0", "time.end=1e-6", "time.stop_tol=0")
     assert s["status"] == "failed" or s["mass_error"] < 1e-4, (s["status"], s["mass_error"])
+    if s["status"] == "failed":
+        assert "spinodal" in s["message"], s["message"]

@@ -328,7 +328,10 @@ def run_case(case: dict, out: Path, timeout: float = 600.0) -> dict:
             mu0 = bath_jump_mu(initial_stretches(scene, gel_of(scene)), scene["bath"]["T"], gel_of(scene))
             lo, hi = min(mu0, scene["bath"]["mu"]), max(mu0, scene["bath"]["mu"])
             vlo, vhi = ranges["mu"]
-            slack = 1e-9 * (hi - lo)
+            # the coupled residual tolerance (time.tol = 1e-8 on J') is the noise floor: each step
+            # stores the last one's unbooked J' change (the ledger's carry), which moves mu by
+            # ~ tol / capacity (measured 3.8e-11 kT = 2.4e-9 of the jump over ten 1e-9 steps)
+            slack = 1e-8 * (hi - lo)
             ok_end &= vlo >= lo - slack and vhi <= hi + slack
             bounds_note = f"cell mu in [{vlo:.6g}, {vhi:.6g}] vs bounds [{lo:.6g}, {hi:.6g}]"
         if "heat" in scene["scene"]["physics"] and "T" in ranges:

@@ -39,4 +39,7 @@ class HeatAdapter:
 
     def solve(self, dt, T_old, J, Jp, Cinv_p):
         self.transport.T_old = T_old
+        # Picard starts from the given field, not from whatever the last solve left: a step
+        # then depends on its arguments alone (a resumed run repeats the original exactly)
+        self.transport.T = T_old
         return self.transport.step(dt, J, Jp, Cinv_p)

@@ -35,6 +35,7 @@ import numpy as np
 from ..errors import NumericalFailure
 from ..material import law
 from ..material.params import Gel
+from .timestep import AUTO_ATOL, MAX_RATIO, Coefficients, Controller, coefficients, lte_factor, order, predict, error_norm
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +64,14 @@ class StepControl:
     reuse_factorization: bool = True
     #: accepted steps at most (0: no limit): a run creeping at tiny steps stops with a diagnosis
     max_steps: int = 0
+    #: "bdf2" (variable-step, second order, L-stable) or "euler" (implicit Euler)
+    scheme: str = "euler"
+    #: local error tolerance relative to each cell's distance from the bath value (0: no
+    #: error control, steps sized by ``max_change`` alone as in the first releases)
+    rtol: float = 0.0
+    #: absolute error floors: mu in kT, T in K (0: AUTO_ATOL x rtol x the field's jump)
+    atol: float = 0.0
+    atol_T: float = 0.0
 
 
 @dataclass
@@ -79,9 +88,19 @@ class CoupledState:
     content0: float = 0.0
     content: float = 0.0
     inflow_integral: float = 0.0
-    #: one-pass staggering only: per cell, the change of J' the last step's transport solve
-    #: did not account for; added to the next step's storage so that solvent is conserved
+    #: per cell, the change of J' the transport solves have not booked so far (the ledger's
+    #: error, E^n); stored in the next step so that it never accumulates (the sequential
+    #: fixed-stress split's device, used for converged iterations too)
     defect: np.ndarray | None = None
+    #: its last increment E^n - E^{n-1} (BDF2 re-books a share of it)
+    defect_step: np.ndarray | None = None
+    #: the multistep history, newest first: times t_{n-1}, t_{n-2} and their mu, T, J'
+    past_t: tuple = ()
+    past: tuple = ()
+    #: the ledger increment of the last step (BDF2 carries a share of it into the next)
+    q_last: float = 0.0
+    #: the controller's memory: the last accepted error norm (0: none yet)
+    err_last: float = 0.0
     stats: dict = field(default_factory=dict)
     totals: dict = field(default_factory=lambda: {"cutbacks": 0, "fs_iterations": 0, "newton_iterations": 0,
                                                   "transport": 0.0, "mechanics assembly": 0.0,
@@ -99,12 +118,30 @@ class CoupledState:
         out = {"u": self.u, "mu": self.mu, "T": self.T}
         if self.defect is not None:
             out["defect"] = self.defect
+            out["defect_step"] = self.defect_step
+        for i, p in enumerate(self.past):
+            for k, v in p.items():
+                out[f"past{i}.{k}"] = v
         return out
 
     def scalars(self) -> dict:
         return {"t": self.t, "dt": self.dt, "step": self.step, "content0": self.content0,
                 "content": self.content, "inflow_integral": self.inflow_integral,
+                "past_t": list(self.past_t), "q_last": self.q_last, "err_last": self.err_last,
                 "totals": self.totals}
+
+    @classmethod
+    def restore(cls, arrays: dict, meta: dict, fields: dict) -> "CoupledState":
+        """The state :meth:`arrays` and :meth:`scalars` describe (``fields`` from the mechanics)."""
+        past_t = tuple(float(t) for t in meta.get("past_t", ()))
+        past = tuple({k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith(f"past{i}.")}
+                     for i in range(len(past_t)))
+        return cls(t=meta["t"], dt=meta["dt"], step=meta["step"], u=arrays["u"], mu=arrays["mu"],
+                   T=arrays["T"], fields=fields, content0=meta["content0"], content=meta["content"],
+                   inflow_integral=meta["inflow_integral"], defect=arrays.get("defect"),
+                   defect_step=arrays.get("defect_step"),
+                   past_t=past_t, past=past, q_last=float(meta.get("q_last", 0.0)),
+                   err_last=float(meta.get("err_last", 0.0)), totals=dict(meta["totals"]))
 
 
 class StepFailed(Exception):
@@ -132,6 +169,13 @@ def _not_converged(c, r, resid, spinodal) -> StepFailed:
                 "phase transition, which this model, without an interface energy, cannot resolve)")
         where = {"quantity": "dJ/dmu < 0", "cell": int(spinodal[0])}
     return StepFailed(why, where)
+
+
+def _plus(a, b):
+    """Sum of two optional rates (None = absent)."""
+    if a is None:
+        return b
+    return a if b is None else a + b
 
 
 def _finite(fields: dict) -> bool:
@@ -192,45 +236,132 @@ class OperatorSplit:
             if c.max_steps and state.step >= c.max_steps:
                 raise NumericalFailure(self._budget_message(state), {"t": state.t, "quantity": "steps"})
             dt = min(state.dt, c.dt_max, c.t_end - state.t)
-            while True:
-                try:
-                    try:
-                        with np.errstate(over="raise", invalid="raise", divide="raise"):
-                            new, stats = self.step(state, dt)
-                    except (ArithmeticError, RuntimeError, np.linalg.LinAlgError) as exc:
-                        if isinstance(exc, NumericalFailure):
-                            raise StepFailed(str(exc), exc.where) from None
-                        raise StepFailed(f"{type(exc).__name__}: {exc}") from None
-                    break
-                except StepFailed as fail:
-                    state.totals["cutbacks"] += 1
-                    log.debug("step at t=%.6g dt=%.3g failed: %s; halving", state.t, dt, fail)
-                    dt *= 0.5
-                    if dt < c.dt_min:
-                        where = {"t": state.t, "dt": dt, **fail.where}
-                        raise NumericalFailure(
-                            f"time step fell below dt_min = {c.dt_min:g} at tbar = {state.t:.6g}: {fail} "
-                            f"({', '.join(f'{k}={v}' for k, v in fail.where.items())})", where) from None
-            hard = stats["fs_iterations"] > max(4, c.iterations // 2)
-            factor = 1.0 if hard else c.growth
-            change = self._change(state, new)
-            if change > 0:
-                factor = min(factor, max(0.5, c.max_change / change))
-            new.dt = min(max(dt * factor, c.dt_min), c.dt_max)
-            stats["change"] = change
-            new.stats = {**stats, "dt": dt}
-            for k in ("fs_iterations", "newton_iterations"):
-                new.totals[k] += stats[k]
-            if stats.get("spinodal_cells"):
-                if not new.totals.get("spinodal_cells"):
-                    log.warning("tbar = %.4g: %d cells inside the spinodal (dJ/dmu < 0 at fixed stress); the "
-                                "solvent balance is anti-diffusive there", new.t, stats["spinodal_cells"])
-                new.totals["spinodal_cells"] = max(new.totals.get("spinodal_cells", 0), stats["spinodal_cells"])
-            first = new.totals["dt_max_used"] == 0.0
-            new.totals["dt_min_used"] = dt if first else min(new.totals["dt_min_used"], dt)
-            new.totals["dt_max_used"] = max(new.totals["dt_max_used"], dt)
+            new, stats, dt, err = self._attempt(state, dt)
+            new.dt = self._next_dt(state, new, stats, dt, err)
+            self._record(new, stats, dt, err)
             state = new
             yield state.t, state
+
+    def _attempt(self, state: CoupledState, dt: float):
+        """Take the step from ``state``, shrinking ``dt`` until it converges and its error is accepted."""
+        c = self.control
+        while True:
+            try:
+                try:
+                    with np.errstate(over="raise", invalid="raise", divide="raise"):
+                        new, stats = self.step(state, dt)
+                except (ArithmeticError, RuntimeError, np.linalg.LinAlgError) as exc:
+                    if isinstance(exc, NumericalFailure):
+                        raise StepFailed(str(exc), exc.where) from None
+                    raise StepFailed(f"{type(exc).__name__}: {exc}") from None
+                err, k = self._error(state, new, dt)
+                reason = self._out_of_bounds(new, dt)
+                if reason is None and (err is None or err <= 1.0):
+                    return new, stats, dt, err
+                state.totals["rejected"] = state.totals.get("rejected", 0) + 1
+                shrink = 0.5 if reason else self._controller.factor(err, None, k, accepted=False)
+                log.debug("step at t=%.6g dt=%.3g rejected (%s); x%.3g", state.t, dt,
+                          reason or f"error norm {err:.3g}", shrink)
+                dt *= shrink
+                if dt < c.dt_min:
+                    raise NumericalFailure(
+                        f"time step fell below dt_min = {c.dt_min:g} at tbar = {state.t:.6g}: "
+                        f"{reason or f'local error norm {err:.3g} > 1'}",
+                        {"t": state.t, "dt": dt, "quantity": "T" if reason else "local error"}) from None
+            except StepFailed as fail:
+                state.totals["cutbacks"] += 1
+                log.debug("step at t=%.6g dt=%.3g failed: %s; halving", state.t, dt, fail)
+                dt *= 0.5
+                if dt < c.dt_min:
+                    where = {"t": state.t, "dt": dt, **fail.where}
+                    raise NumericalFailure(
+                        f"time step fell below dt_min = {c.dt_min:g} at tbar = {state.t:.6g}: {fail} "
+                        f"({', '.join(f'{k}={v}' for k, v in fail.where.items())})", where) from None
+
+    @property
+    def _controller(self) -> Controller:
+        growth = min(self.control.growth, MAX_RATIO) if self.control.scheme == "bdf2" else self.control.growth
+        return Controller(growth=growth)
+
+    def _next_dt(self, state, new, stats, dt, err) -> float:
+        """The next step: the error controller's proposal within the safety limits."""
+        c = self.control
+        ctl = self._controller
+        if err is not None:
+            k = min(len(new.past_t) + 1, order(c.scheme) + 1)
+            factor = ctl.factor(err, state.err_last or None, k, accepted=True)
+        else:
+            factor = ctl.growth
+        if stats["fs_iterations"] > max(4, c.iterations // 2):
+            factor = min(factor, 1.0)  # the coupling is struggling: do not grow
+        change = self._change(state, new)
+        stats["change"] = change
+        if change > 0:
+            factor = min(factor, max(0.5, c.max_change / change))
+        return min(max(dt * factor, c.dt_min), c.dt_max)
+
+    def _record(self, new, stats, dt, err):
+        """Step statistics into the new state (and its running totals)."""
+        new.err_last = float(err) if err is not None else 0.0
+        new.stats = {**stats, "dt": dt, **({"error": err} if err is not None else {})}
+        for k in ("fs_iterations", "newton_iterations"):
+            new.totals[k] += stats[k]
+        if stats.get("spinodal_cells"):
+            if not new.totals.get("spinodal_cells"):
+                log.warning("tbar = %.4g: %d cells inside the spinodal (dJ/dmu < 0 at fixed stress); the "
+                            "solvent balance is anti-diffusive there", new.t, stats["spinodal_cells"])
+            new.totals["spinodal_cells"] = max(new.totals.get("spinodal_cells", 0), stats["spinodal_cells"])
+        first = new.totals["dt_max_used"] == 0.0
+        new.totals["dt_min_used"] = dt if first else min(new.totals["dt_min_used"], dt)
+        new.totals["dt_max_used"] = max(new.totals["dt_max_used"], dt)
+
+    # -- accuracy ------------------------------------------------------------
+    def _scheme(self) -> str:
+        # one-pass staggering lags the coupling by a step: first order whatever the scheme
+        return "euler" if self.control.iterations == 1 else self.control.scheme
+
+    def _coefficients(self, state, dt) -> Coefficients:
+        h1 = state.t - state.past_t[0] if state.past_t else None
+        return coefficients(self._scheme(), dt, h1)
+
+    def _error(self, old: CoupledState, new: CoupledState, dt: float):
+        """Local error norm of the step (None without error control or history) and its order."""
+        c = self.control
+        if c.rtol <= 0 or not old.past_t:
+            return None, 0
+        scheme = self._scheme()
+        npts = min(order(scheme) + 1, len(old.past_t) + 1)
+        times = [old.t, *old.past_t][:npts]
+        steps = [dt] + [times[i] - times[i + 1] for i in range(npts - 1)]
+        factor = lte_factor(scheme, steps, self._coefficients(old, dt).dt_eff)
+        err = 0.0
+        checks = []
+        if self.solvent is not None:
+            checks.append(("mu", old.mu, new.mu, self.mu_bath, c.atol, self.mu_scale))
+        if self.heat is not None and self.T_bath is not None:
+            checks.append(("T", old.T, new.T, self.T_bath, c.atol_T, self.T_scale))
+        for name, y_old, y_new, bath, atol, jump in checks:
+            values = [y_old] + [p[name] for p in old.past][: npts - 1]
+            lte = factor * (y_new - predict(times, values, new.t))
+            # atol = 0: relative control down to 1 % of the jump (t99), absolute below
+            atol = atol if atol > 0 else AUTO_ATOL * c.rtol * (jump or 1.0)
+            err = max(err, error_norm(lte, y_old, y_new, bath, c.rtol, atol))
+        return err, npts
+
+    def _out_of_bounds(self, new: CoupledState, dt: float) -> str | None:
+        """Why ``new.T`` leaves [bath, initial] (None if it does not): such a step is too large."""
+        if self.heat is None or self.T_bath is None or self.T_init is None:
+            return None
+        c = self.control
+        lo, hi = sorted((float(self.T_bath), float(np.max(self.T_init))))
+        # "up to the tolerance": the local error allowed in a cell at the bath value
+        slack = (c.atol_T or AUTO_ATOL * c.rtol * self.T_scale) + 1e-9 * max(self.T_scale, 1.0)
+        T = np.asarray(new.T)
+        bad = np.flatnonzero((T < lo - slack) | (T > hi + slack))
+        if bad.size == 0:
+            return None
+        cell = int(bad[np.argmax(np.abs(T[bad] - 0.5 * (lo + hi)))])
+        return f"T = {T[cell]:.6g} K in cell {cell} outside [{lo:g}, {hi:g}] K"
 
     def _budget_message(self, state: CoupledState) -> str:
         tot = state.totals
@@ -264,39 +395,73 @@ class OperatorSplit:
 
     # -- one step ------------------------------------------------------------
     def step(self, state: CoupledState, dt: float):
+        """One step of size ``dt`` from ``state`` (the scheme's coefficients from its history)."""
         # kept factorisations serve the iterations of one step only: a step then depends on
         # its start state alone, so a resumed run repeats the original bit for bit
         for port in (self.mech, self.solvent, self.heat):
             forget = getattr(port, "forget_factorizations", None)
             if forget is not None:
                 forget()
+        coef = self._coefficients(state, dt)
+        prev = state.past[0] if coef.bdf2 else None
         totals = dict(state.totals)
         stats = {"fs_iterations": 0, "newton_iterations": 0}
         fields_n = state.fields
         T_new = state.T
+        # BDF2 on C dT/dt: implicit Euler over dt_eff from T^n + beta (T^n - T^{n-1})
+        T_start = state.T if prev is None else state.T + coef.beta * (state.T - prev["T"])
         t0 = time.perf_counter()
         if self.heat is not None:
-            T_new, _ = self.heat.solve(dt, state.T, fields_n["J"], fields_n["Jp"], fields_n["Cinv_p"])
+            T_new, _ = self.heat.solve(coef.dt_eff, T_start, fields_n["J"], fields_n["Jp"],
+                                       fields_n["Cinv_p"])
             self._check_finite({"T": T_new}, state, dt)
         totals["transport"] += time.perf_counter() - t0
 
         if self.solvent is not None:
-            u, mu, fields = self._fixed_stress(state, dt, T_new, totals, stats)
+            # BDF2 on dJ'/dt: implicit Euler over dt_eff plus the history rate
+            # -beta (J'^n - J'^{n-1}) / dt_eff, constant over the step's iterations
+            history = None if prev is None else -coef.beta / coef.dt_eff * (fields_n["Jp"] - prev["Jp"])
+            # the ledger's per-cell error so far is stored now, so it never accumulates
+            carry = None if state.defect is None else state.defect / coef.dt_eff
+            u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, _plus(history, carry))
         else:
-            u, mu, fields, T_new = self._heat_driven(state, dt, T_new, totals, stats)
+            u, mu, fields, T_new = self._heat_driven(state, coef.dt_eff, T_new, totals, stats, T_start)
 
         content = state.content
         inflow_integral = state.inflow_integral
+        q = 0.0
         if self.solvent is not None:
             content = self.solvent.content(fields["Jp"])
             inflow = stats.get("inflow")
             if inflow is None:
                 inflow = self.solvent.inflow(mu, fields["J"], fields["Jp"], fields["Cinv_p"])
-            inflow_integral += dt * inflow
+            # the scheme's own quadrature of the inflow: content^{n+1} - content^n =
+            # dt_eff F^{n+1} + beta (content^n - content^{n-1}), the latter as booked before
+            q = coef.dt_eff * inflow + coef.beta * state.q_last
+            inflow_integral += q
+        defect, defect_step = self._carry(state, stats.pop("defect", None), coef)
+        past = ({"mu": state.mu, "T": state.T, "Jp": fields_n["Jp"]},) + state.past[:1]
         new = replace(state, t=state.t + dt, step=state.step + 1, u=u, mu=mu, T=T_new, fields=fields,
                       content=content, inflow_integral=inflow_integral, totals=totals,
-                      defect=stats.pop("defect", None))
+                      defect=defect, defect_step=defect_step, past_t=(state.t,) + state.past_t[:1],
+                      past=past, q_last=q)
         return new, stats
+
+    @staticmethod
+    def _carry(state, D, coef):
+        """The per-cell ledger error after the step and its increment (None without solvent).
+
+        The step's storage held the error so far, ``E^n``; what the accepted state adds is
+        the defect ``D`` of its last solve, and BDF2's history term re-books a share
+        ``beta`` of the last step's increment, so ``E^{n+1} = D + beta (E^n - E^{n-1})``:
+        the content error is that of one step, however long the run.
+        """
+        if D is None:
+            return None, None
+        E_n = 0.0 if state.defect is None else state.defect
+        e_n = 0.0 if state.defect_step is None else state.defect_step
+        E = D + coef.beta * e_n
+        return E, E - E_n
 
     def _mechanics(self, mu, T, u0, totals, stats, state, dt):
         res = self.mech.solve(mu, T, u0)
@@ -329,23 +494,29 @@ class OperatorSplit:
                                                                      "value": float(J[cell])})
 
     def _thermal_rate(self, state, T_new, dt):
-        """Rate of J' the temperature change drives at fixed (mu, Ibar, sigma_m) (MODEL.md 7b); None without heat."""
+        """Rate of J' the temperature change drives at fixed (mu, Ibar, sigma_m) (MODEL.md 7b); None without heat.
+
+        ``dt`` is the effective step over which the storage changes (``dt_eff``).
+        """
         if self.heat is None:
             return None
         dJdT = law.dJ_dT(state.fields["J"], state.fields["Ibar"], state.T, self.gel)
         return dJdT * (T_new - state.T) / (dt * self.J0)
 
-    def _fixed_stress(self, state, dt, T_new, totals, stats):
+    def _fixed_stress(self, state, dt, T_new, totals, stats, rates=None):
+        """Fixed-stress loop over the effective step ``dt``.
+
+        ``rates`` are storage rates known before the step (BDF2's history, the carried
+        ledger defect), the same in every iteration.  On return ``stats["defect"]`` is the
+        signed change of J' per cell that the accepted state has and the last transport
+        solve did not account for.
+        """
         c = self.control
         if c.fs_anderson > 0 and c.iterations > 1:
-            return self._fixed_stress_anderson(state, dt, T_new, totals, stats)
+            return self._fixed_stress_anderson(state, dt, T_new, totals, stats, rates)
         fields_n = state.fields
         mu_k, u_k, fields_k = state.mu, state.u, fields_n
         extra = self._thermal_rate(state, T_new, dt)
-        if c.iterations == 1 and state.defect is not None:
-            # one pass: what the previous step's storage term missed is stored now (a one-step
-            # lag instead of a loss; the classic fixed-stress sequential split)
-            extra = state.defect / dt if extra is None else extra + state.defect / dt
         for k in range(c.iterations):
             cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
             spinodal = _spinodal(cap, stats)
@@ -353,31 +524,28 @@ class OperatorSplit:
             cap = np.where(cap > 0, cap, np.abs(cap)) * c.fs_beta
             t0 = time.perf_counter()
             mu_new, info = self.solvent.solve(dt, mu_k, fields_k["Jp"], fields_n["Jp"], fields_k["J"],
-                                           fields_k["Cinv_p"], cap, extra if k == 0 else None)
+                                              fields_k["Cinv_p"], cap, _plus(rates, extra if k == 0 else None))
             totals["transport"] += time.perf_counter() - t0
             self._check_finite({"mu": mu_new}, state, dt)
             u_new, fields_new = self._mechanics(mu_new, T_new, u_k, totals, stats, state, dt)
             stats["fs_iterations"] = k + 1
             # coupled mass residual: the mechanics' actual change of J' against the change the
             # transport solve assumed through the capacity; zero at the fixed point
-            resid = fields_new["Jp"] - fields_k["Jp"] - cap / self.J0 * (mu_new - mu_k)
+            signed = fields_new["Jp"] - fields_k["Jp"] - cap / self.J0 * (mu_new - mu_k)
             if extra is not None and k == 0:
-                resid = resid - extra * dt
-            if c.iterations == 1:
-                # this step's own unaccounted change (the carried one was stored above), so the
-                # per-step ledger errors telescope: content error = last defect only
-                stats["defect"] = resid + (state.defect if state.defect is not None else 0.0)
-            resid = np.abs(resid)
+                signed = signed - extra * dt
+            resid = np.abs(signed)
             r = float(np.max(resid))
             mu_k, u_k, fields_k = mu_new, u_new, fields_new
             if c.iterations == 1 or r < c.tol:
                 stats["mass_residual"] = r
+                stats["defect"] = signed
                 # the boundary flux of the solve itself: exactly the discrete balance's boundary term
                 stats["inflow"] = getattr(info, "inflow", None)
                 return u_k, mu_k, fields_k
         raise _not_converged(c, r, resid, spinodal)
 
-    def _fixed_stress_anderson(self, state, dt, T_new, totals, stats):
+    def _fixed_stress_anderson(self, state, dt, T_new, totals, stats, rates=None):
         """Fixed-stress iterations with Anderson mixing of the mu given to the mechanics.
 
         Iterate ``x_k`` (the mu the mechanics stands at, fields ``f_k``); the transport
@@ -402,7 +570,7 @@ class OperatorSplit:
             t0 = time.perf_counter()
             ex = extra if k == 0 else None
             mu_t, info = self.solvent.solve(dt, x, fields_k["Jp"], fields_n["Jp"], fields_k["J"],
-                                            fields_k["Cinv_p"], cap, ex)
+                                            fields_k["Cinv_p"], cap, _plus(rates, ex))
             totals["transport"] += time.perf_counter() - t0
             self._check_finite({"mu": mu_t}, state, dt)
             g = mu_t - x
@@ -414,6 +582,8 @@ class OperatorSplit:
             if k > 0 and r < c.tol:
                 stats["fs_iterations"] = k
                 stats["mass_residual"] = r
+                # the state kept is (x_k, f_k); the solve assumed J'_k + (c/J0) g
+                stats["defect"] = -cap / self.J0 * g
                 stats["inflow"] = getattr(info, "inflow", None)
                 return u_k, x, fields_k
             if k == c.iterations:
@@ -434,7 +604,7 @@ class OperatorSplit:
             stats["fs_iterations"] = k + 1
         raise _not_converged(c, r, resid, spinodal)
 
-    def _heat_driven(self, state, dt, T_new, totals, stats):
+    def _heat_driven(self, state, dt, T_new, totals, stats, T_start):
         c = self.control
         mu = state.mu
         u, fields = state.u, state.fields
@@ -444,7 +614,7 @@ class OperatorSplit:
             if self.heat is None or c.iterations == 1 or getattr(self.mech, "frozen", False):
                 return u, mu, fields, T_new
             t0 = time.perf_counter()
-            T_next, _ = self.heat.solve(dt, state.T, fields["J"], fields["Jp"], fields["Cinv_p"])
+            T_next, _ = self.heat.solve(dt, T_start, fields["J"], fields["Jp"], fields["Cinv_p"])
             totals["transport"] += time.perf_counter() - t0
             change = float(np.max(np.abs(T_next - T_new)))
             if change < c.tol * max(1.0, abs(self.T_bath or 1.0)):

@@ -385,15 +385,11 @@ class GelMechanics:
         P = self.sbasis.probes(pts.T).tocsr()
         return lambda u: np.column_stack([P @ u.reshape(-1, self.dim)[:, c] for c in range(self.dim)])
 
-    def probe_elements(self, points):
-        """Index of the element containing each point (mesh coordinates)."""
-        pts = np.asarray(points, dtype=float).reshape(-1, self.dim)
-        return np.asarray(self.mesh.element_finder()(*pts.T))
+    def point_values(self, points):
+        """A :class:`~splitgel.mechanics.points.PointEvaluator` of J, displacement and stress at ``points``."""
+        from .points import PointEvaluator
 
-    def probe_J(self, points):
-        """``callable(u) -> (npoints,)`` J (from dry) of the element containing each point."""
-        elems = self.probe_elements(points)
-        return lambda u: self.cell_fields(u)["J"][elems]
+        return PointEvaluator(self, points)
 
     def volume_ratio(self, u):
         """Current volume / initial mesh volume (axisymmetric: of the body of revolution)."""

@@ -113,16 +113,3 @@ def probe_points(scene: dict, mesh) -> dict:
                              f"to {hi.tolist()})")
         pts[name] = x
     return pts
-
-
-def containing_elements(mesh, points: dict) -> dict:
-    """Element index holding each probe point (nearest centroid where the finder misses)."""
-    finder = mesh.element_finder()
-    cent = mesh.p[:, mesh.t].mean(axis=1)
-    out = {}
-    for name, x in points.items():
-        try:
-            out[name] = int(finder(*x[:, None])[0])
-        except ValueError:
-            out[name] = int(np.argmin(np.sum((cent - x[:, None]) ** 2, axis=0)))
-    return out

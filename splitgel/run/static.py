@@ -10,6 +10,7 @@ from ..errors import InputError
 from ..scene import gel_of
 from .directory import RunDirectory
 from .frames import FieldWriter
+from .probes import Probes
 from .setup import build_mesh, initial_stretches, mechanics_bcs, probe_points
 
 log = logging.getLogger(__name__)
@@ -34,7 +35,7 @@ def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
     F0 = initial_stretches(scene, gel)
     points = probe_points(scene, mesh)
     mech = build_mechanics(scene, mesh, gel, F0)
-    probe_J = mech.probe_J(np.array(list(points.values()))) if points else None
+    probe_at = Probes(points, mesh, mech, (), scene["scene"]["kind"])
     rd = RunDirectory(out, scene)
     writer = FieldWriter(rd, mesh, mech) if scene["output"]["xdmf"] else None
     param = "T" if scene["load"]["T"] else "mu"
@@ -55,10 +56,9 @@ def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
             row = {"t_s": 0.0, "tbar": 0.0, "dt": 0.0, "T": T, "mu": mu,
                    "volume_ratio": mech.volume_ratio(res.u), "J_mean": float(np.mean(fields["J"])),
                    "newton_iterations": res.iterations}
-            if probe_J is not None:
-                for name, J in zip(points, probe_J(res.u)):
-                    row[f"{name}.stretch"] = float(J) ** (1 / 3)
-                    probes[name] = {"stretch": float(J) ** (1 / 3), "J": float(J)}
+            if points:
+                probes = probe_at.values(res.u, mu, T, with_mu=False, with_T=False)
+                row.update(Probes.columns(probes))
             rd.history_row(row)
             if writer:
                 writer.write(steps, res.u, fields, mu, T)

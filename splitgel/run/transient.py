@@ -21,7 +21,8 @@ from ..scene import gel_of
 from .directory import RunDirectory
 from .frames import FieldWriter
 from .interrupt import stop_between_steps
-from .setup import bath_jump_mu, build_mesh, containing_elements, initial_stretches, probe_points
+from .probes import Probes
+from .setup import bath_jump_mu, build_mesh, initial_stretches, probe_points
 from .static import build_mechanics
 
 log = logging.getLogger(__name__)
@@ -31,7 +32,9 @@ def _control(scene) -> StepControl:
     t = scene["time"]
     return StepControl(t_end=t["end"], dt0=t["dt0"], dt_min=t["dt_min"], dt_max=t["dt_max"],
                        growth=t["growth"], max_change=t["max_change"], iterations=t["iterations"],
-                       tol=t["tol"], stop_tol=t["stop_tol"], max_steps=t["max_steps"], fs_anderson=t["fs_anderson"], fs_beta=t["fs_beta"],
+                       tol=t["tol"], stop_tol=t["stop_tol"], max_steps=t["max_steps"],
+                       fs_anderson=t["fs_anderson"], fs_beta=t["fs_beta"], scheme=t["scheme"], rtol=t["rtol"],
+                       atol=t["atol"], atol_T=t["atol_T"],
                        reuse_factorization=scene["solver"]["reuse_factorization"])
 
 
@@ -57,12 +60,14 @@ class TransientRun:
         self.has_mech, self.has_diff, self.has_heat = "mechanics" in phys, "diffusion" in phys, "heat" in phys
         # input checks first: nothing is built for a scene that is going to be refused
         self.points = probe_points(scene, mesh)
-        self.probe_cells = containing_elements(mesh, self.points)
         if self.has_mech:
             self.mech = build_mechanics(scene, mesh, gel, F0)
         else:
             Ibar0 = float(np.sum(np.square(F0)) / J0 ** (2 / 3))
             self.mech = FrozenMechanics(ncells, dim, J0, Ibar0)
+        self.probes = Probes(self.points, mesh, self.mech if self.has_mech else None, faces,
+                             scene["scene"]["kind"], J0)
+        self.mu_bath, self.T_bath = float(mu_bath), float(T1)
         # the gel's own temperature right after t = 0: the bath's if heat is instantaneous
         T_gel = T0 if self.has_heat else T1
         self.T_init = np.full(ncells, float(T_gel))
@@ -94,11 +99,12 @@ class TransientRun:
     def state_from_checkpoint(self, arrays: dict, meta: dict) -> CoupledState:
         u, mu, T = arrays["u"], arrays["mu"], arrays["T"]
         fields = self.mech.cell_fields(u if self.has_mech else None, mu, T)
-        totals = dict(meta["totals"])
-        return CoupledState(t=meta["t"], dt=meta["dt"], step=meta["step"], u=u, mu=mu, T=T, fields=fields,
-                            content0=meta["content0"], content=meta["content"],
-                            inflow_integral=meta["inflow_integral"], totals=totals,
-                            defect=arrays.get("defect"))
+        return CoupledState.restore(arrays, meta, fields)
+
+    def probe_values(self, state: CoupledState) -> dict:
+        """``{probe: {quantity: value}}`` at the probe points (see :mod:`splitgel.run.probes`)."""
+        return self.probes.values(state.u, state.mu, state.T, self.mu_bath, self.T_bath,
+                                  with_mu=self.has_diff, with_T=self.has_heat)
 
     def row(self, state: CoupledState) -> dict:
         f = state.fields
@@ -107,12 +113,7 @@ class TransientRun:
                "volume_ratio": vol, "J_mean": float(np.mean(f["J"])),
                "fs_iterations": state.stats.get("fs_iterations", 0),
                "newton_iterations": state.stats.get("newton_iterations", 0)}
-        for name, cell in self.probe_cells.items():
-            row[f"{name}.stretch"] = float(f["J"][cell]) ** (1 / 3)
-            if self.has_heat:
-                row[f"{name}.T"] = float(state.T[cell])
-            if self.has_diff:
-                row[f"{name}.mu"] = float(state.mu[cell])
+        row.update(Probes.columns(self.probe_values(state)))
         if self.has_diff:
             row["mass_error"] = state.mass_error
         return row
@@ -185,10 +186,7 @@ def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
         rd.close()
     for k in ("transport", "mechanics assembly", "mechanics solve"):
         rd.timings[k] = last.totals[k]
-    probes = {name: {"stretch": float(last.fields["J"][c]) ** (1 / 3), "J": float(last.fields["J"][c]),
-                     **({"T": float(last.T[c])} if tr.has_heat else {}),
-                     **({"mu": float(last.mu[c])} if tr.has_diff else {})}
-              for name, c in tr.probe_cells.items()}
+    probes = tr.probe_values(last)
     final = {"tbar": last.t, "t_s": last.t * tr.time_scale_s,
              "volume_ratio": tr.mech.volume_ratio(last.u) if tr.has_mech else 1.0,
              "J_mean": float(np.mean(last.fields["J"])), "T_mean": float(np.mean(last.T)),

@@ -55,10 +55,16 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "end": (1.0, "end time in tbar = D t / L^2"),
         "dt0": (1e-6, "first step (tbar)"),
         "dt_min": (1e-12, "smallest step before the run stops with a diagnosis"),
-        "dt_max": (0.05, "largest step (tbar)"),
-        "growth": (1.5, "step growth factor on easy steps"),
-        "max_change": (0.05, "largest change of mu (or T) in one step as a fraction of the initial jump; "
-                             "later steps are sized to keep it"),
+        "scheme": ("bdf2", '"bdf2" (variable-step BDF2: second order, L-stable; the first step implicit '
+                           'Euler) or "euler" (implicit Euler, first order; for comparison)'),
+        "rtol": (1e-4, "local error per step relative to each cell's distance from its bath value (mu, T); "
+                       "0 = no error control (steps sized by max_change alone). See docs/accuracy.md"),
+        "atol": (0.0, "absolute error floor for mu (kT); 0 = 1e-2 x rtol x the jump of mu"),
+        "atol_T": (0.0, "absolute error floor for T (K); 0 = 1e-2 x rtol x the jump of T"),
+        "dt_max": (0.05, "largest step (tbar): a safety limit, not the accuracy knob"),
+        "growth": (1.5, "largest step growth factor (BDF2: at most 2)"),
+        "max_change": (0.25, "safety limit: largest change of mu (or T) in one step as a fraction of the "
+                             "initial jump (with rtol = 0 the accuracy knob of implicit Euler)"),
         "iterations": (30, "fixed-stress iterations per step at most (1 = one-pass staggering)"),
         "tol": (1e-8, "coupled residual tolerance of the fixed-stress iterations"),
         "fs_anderson": (3, "Anderson acceleration depth of the fixed-stress loop on mu (0: plain loop); "
@@ -94,6 +100,7 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
 FREE_TABLES = {("bc",), ("output", "probes")}
 
 PHYSICS = ("mechanics", "diffusion", "heat")
+SCHEMES = ("bdf2", "euler")
 KINDS = ("3d", "plane_strain", "axisymmetric")
 SHAPES = ("box", "layer", "disk", "file")
 ELEMENTS = ("hex", "quad", "tet", "tri")

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..material.params import CHI_FIT_RANGE, PRESETS, Gel
-from .defaults import DEFAULTS, ELEMENTS, FREE_TABLES, KINDS, PHYSICS, SHAPES
+from .defaults import DEFAULTS, ELEMENTS, FREE_TABLES, KINDS, PHYSICS, SCHEMES, SHAPES
 
 
 def defaults() -> dict:
@@ -193,6 +193,11 @@ def _check_values(doc: dict) -> None:
     for key in ("end", "dt0", "dt_min", "dt_max", "tol", "max_change"):
         _positive(doc, "time", key)
     _positive(doc, "time", "stop_tol", strict=False)
+    _positive(doc, "time", "rtol", strict=False)
+    _positive(doc, "time", "atol", strict=False)
+    _positive(doc, "time", "atol_T", strict=False)
+    if time["scheme"] not in SCHEMES:
+        raise InputError(f"time.scheme must be one of {', '.join(SCHEMES)}, got {time['scheme']!r}")
     if time["growth"] < 1.0:
         raise InputError(f"time.growth must be >= 1, got {time['growth']}")
     _positive(doc, "time", "fs_beta")

@@ -1,0 +1,156 @@
+"""Variable-step BDF2 and implicit Euler: coefficients, error estimate, step controller.
+
+The coupled step is an index-1 DAE: the storage ``J'`` (solvent) and the temperature
+``T`` are differential, the mechanics is algebraic.  Both schemes are written for the
+storage in conservative form.  With ``h = t_{n+1} - t_n``, ``h1 = t_n - t_{n-1}`` and
+the step ratio ``w = h / h1``, variable-step BDF2 reads
+
+.. math::
+
+    \\frac{\\alpha_0 (y^{n+1} - y^n) - \\alpha_2 (y^n - y^{n-1})}{h} = f^{n+1},
+    \\qquad \\alpha_0 = \\frac{1 + 2w}{1 + w},\\quad \\alpha_2 = \\frac{w^2}{1 + w}
+
+which is implicit Euler with the effective step ``h / alpha_0`` and a known history
+rate ``-alpha_2 (y^n - y^{n-1}) / h`` (:func:`coefficients`).  BDF2 is L-stable and,
+with variable steps, zero-stable for ``w < 1 + sqrt 2``; the controller caps ``w`` at
+:data:`MAX_RATIO`.  Implicit Euler is the case ``alpha_0 = 1, alpha_2 = 0``.
+
+Local error (Milne's device).  The predictor is the polynomial through the last
+``p + 1`` accepted values (``p`` = the scheme's order), evaluated at ``t_{n+1}``; the
+corrector is the converged step.  For smooth solutions
+
+* implicit Euler, linear predictor:  ``LTE = -(h / h1) (y_c - y_p)``;
+* BDF2, quadratic predictor through ``t_n, t_{n-1}, t_{n-2}``:
+  ``LTE = -(h/alpha_0) / (h + h1 + h2 - h/alpha_0) (y_c - y_p)`` (2/7 at constant step).
+
+While fewer values are known (the steps right after the bath jump) the predictor has
+the order the history allows, and the estimate is the (larger) predictor difference
+itself: conservative.  The error norm is a root mean square over cells of
+``LTE / (atol + rtol * scale)`` with ``scale`` the cell's distance from the bath value
+(see :func:`error_norm`); a step is accepted when the norm is at most 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: largest step ratio h_{n+1}/h_n for BDF2 (zero-stable below 1 + sqrt 2 = 2.414)
+MAX_RATIO = 2.0
+
+SCHEMES = ("bdf2", "euler")
+
+#: atol = 0 means AUTO_ATOL x rtol x the field's jump: the error stays relative to the
+#: distance from the bath down to 1 % of the jump (t99), absolute below that
+AUTO_ATOL = 1e-2
+
+
+def order(scheme: str) -> int:
+    """Order of accuracy of ``scheme``."""
+    return 2 if scheme == "bdf2" else 1
+
+
+@dataclass(frozen=True)
+class Coefficients:
+    """One step's scheme: effective step and history weight.
+
+    Attributes
+    ----------
+    dt_eff : float
+        ``h / alpha_0``: the step implicit Euler would take with the same leading term.
+    beta : float
+        ``alpha_2 / alpha_0``: the history term is ``beta (y^n - y^{n-1})``.
+    """
+
+    dt_eff: float
+    beta: float
+
+    @property
+    def bdf2(self) -> bool:
+        return self.beta != 0.0
+
+
+def coefficients(scheme: str, h: float, h1: float | None) -> Coefficients:
+    """Coefficients of the step ``h`` after the step ``h1`` (None: no history, Euler)."""
+    if scheme != "bdf2" or not h1:
+        return Coefficients(h, 0.0)
+    w = h / h1
+    a0 = (1 + 2 * w) / (1 + w)
+    a2 = w * w / (1 + w)
+    return Coefficients(h / a0, a2 / a0)
+
+
+def predict(times: list[float], values: list[np.ndarray], t: float) -> np.ndarray:
+    """Value at ``t`` of the polynomial through ``(times[i], values[i])`` (Newton form)."""
+    n = len(times)
+    coef = [np.asarray(v, float) for v in values]
+    for j in range(1, n):
+        for i in range(n - 1, j - 1, -1):
+            coef[i] = (coef[i] - coef[i - 1]) / (times[i] - times[i - j])
+    out = coef[-1]
+    for i in range(n - 2, -1, -1):
+        out = coef[i] + (t - times[i]) * out
+    return out
+
+
+def lte_factor(scheme: str, steps: list[float], dt_eff: float) -> float:
+    """``|LTE| / |y_c - y_p|`` for the scheme and the predictor the history allows.
+
+    Parameters
+    ----------
+    steps : list of float
+        ``[h, h1, h2, ...]``: this step first, then the earlier ones that the predictor
+        uses (one fewer than its number of points).
+    dt_eff : float
+        ``h / alpha_0`` of this step.
+    """
+    h = steps[0]
+    if scheme == "bdf2" and len(steps) >= 3:
+        span = h + steps[1] + steps[2]
+        return dt_eff / (span - dt_eff)
+    if scheme == "euler" and len(steps) >= 2:
+        return h / steps[1]
+    # a predictor of lower order than the scheme: its own error dominates the difference
+    return 1.0
+
+
+def error_norm(lte: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, y_bath: float,
+               rtol: float, atol: float) -> float:
+    """Root mean square over cells of ``lte / (atol + rtol * scale)``.
+
+    ``scale`` is the cell's distance from the bath value, ``max(|y^n - y_b|, |y^{n+1} -
+    y_b|)``: the part of the change still to come.  An error of ``rtol`` relative to that
+    distance delays the approach by about ``rtol`` times its time constant, the same for
+    t50 as for t99.  A field whose jump is zero (mu when only T jumps) is measured on
+    its own excursion from the bath value; ``atol`` (kT for mu, K for T) is the floor
+    below which differences no longer matter.
+    """
+    scale = np.maximum(np.abs(y_old - y_bath), np.abs(y_new - y_bath))
+    w = np.abs(lte) / (atol + rtol * scale)
+    return float(np.sqrt(np.mean(w * w))) if w.size else 0.0
+
+
+@dataclass(frozen=True)
+class Controller:
+    """PI step-size controller (Gustafsson) with a safety factor and growth limits.
+
+    ``h_new = h * safety * err^(-kI/k) * err_prev^(kP/k)`` (Hairer & Wanner's form,
+    kI = 0.7, kP = 0.4), with ``k`` the scheme's order plus one, bounded to
+    ``[shrink, growth]``; a rejected step uses the elementary ``err^(-1/k)``.
+    """
+
+    growth: float = 2.0
+    shrink: float = 0.2
+    safety: float = 0.9
+    kI: float = 0.7
+    kP: float = 0.4
+
+    def factor(self, err: float, err_prev: float | None, k: int, accepted: bool) -> float:
+        err = max(err, 1e-10)
+        if not accepted:
+            return min(0.9, max(self.shrink, self.safety * err ** (-1.0 / k)))
+        f = self.safety * err ** (-self.kI / k)
+        if err_prev:
+            f *= max(err_prev, 1e-10) ** (self.kP / k)
+        return min(self.growth, max(self.shrink, f))
