@@ -80,10 +80,10 @@ def test_sigkill_then_resume_gives_the_same_run(tmp_path):
     cut = tmp_path / "cut"
     proc = subprocess.Popen(_cli("run", scene, "--out", str(cut), "--quiet", *sets),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    meta = cut / "checkpoint" / "meta.json"
+    manifest = cut / "checkpoint" / "manifest.json"
     deadline = time.time() + 120
     while time.time() < deadline:
-        if meta.exists() and json.loads(meta.read_text())["step"] >= 10:
+        if manifest.exists() and json.loads(manifest.read_text())["meta"]["step"] >= 10:
             break
         time.sleep(0.02)
     os.kill(proc.pid, signal.SIGKILL)
@@ -118,13 +118,15 @@ def test_sigint_checkpoints_and_says_how_to_resume(tmp_path):
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert "--resume" in stdout
+    # the suggested command continues the stored run: no SCENE, no --set to forget
+    hint = stdout[stdout.index("continue with: ") + len("continue with: "):].split(" (")[0].split()
+    assert hint == ["splitgel", "run", "--out", str(out), "--resume"]
     s = json.loads((out / "summary.json").read_text())
     assert s["status"] == "interrupted"
     # the checkpoint holds the last accepted step, the history ends at it
-    meta = json.loads((out / "checkpoint" / "meta.json").read_text())
+    meta = json.loads((out / "checkpoint" / "manifest.json").read_text())["meta"]
     h = read_history(hist)
     assert h["tbar"][-1] == pytest.approx(meta["t"], rel=1e-12)
-    done = subprocess.run(_cli("run", scene, "--out", str(out), "--resume", "--quiet", *sets),
-                          capture_output=True, text=True)
+    done = subprocess.run(_cli("run", "--out", str(out), "--resume", "--quiet"), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert read_history(hist)["tbar"][-1] == pytest.approx(0.05, rel=1e-9)

@@ -9,17 +9,48 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..errors import InputError
 
-def run_scene(scene: dict, out, resume: bool = False, quiet: bool = False) -> dict:
-    """Run ``scene`` into the folder ``out``; return the summary (also in summary.json)."""
+
+def run_scene(scene: dict, out, resume: bool = False, quiet: bool = False, overwrite: bool = False,
+              source: dict | None = None) -> dict:
+    """Run ``scene`` into the folder ``out``; return the summary (also in summary.json).
+
+    Parameters
+    ----------
+    scene : dict
+        The resolved scene.
+    out : path
+        The run folder.  It is locked for the run's lifetime; a non-empty folder is
+        refused unless ``resume`` (its checkpoint must be of this very scene) or
+        ``overwrite`` (it is cleared first, if it is a splitgel run folder).
+    resume : bool
+        Continue the checkpointed run in ``out``.
+    quiet : bool
+        No progress line.
+    overwrite : bool
+        Replace an earlier splitgel run in ``out``.
+    source : dict, optional
+        ``{"text", "path", "overrides"}``: the scene file's text and path and the
+        ``--set`` overrides, recorded in the checkpoint beside the resolved scene.
+
+    Raises
+    ------
+    InputError
+        Bad folder, folder in use, or a checkpoint that does not match ``scene``.
+    """
+    from .folder import RunFolder
     from .progress import Progress
 
+    if resume and overwrite:
+        raise InputError("--resume and --overwrite contradict each other: give one")
     progress = Progress(enabled=False if quiet else None)
     physics = scene["scene"]["physics"]
-    if physics == ["mechanics"]:
-        from .static import run_static
+    with RunFolder(out, kind="run", resume=resume, overwrite=overwrite):
+        if physics == ["mechanics"]:
+            from .static import run_static
 
-        return run_static(scene, Path(out), progress, resume=resume)
-    from .transient import run_transient
+            return run_static(scene, Path(out), progress, resume=resume)
+        from .transient import run_transient
 
-    return run_transient(scene, Path(out), progress, resume=resume)
+        return run_transient(scene, Path(out), progress, resume=resume, source=source)

@@ -9,6 +9,7 @@ are replaced atomically.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import os
@@ -34,9 +35,9 @@ def versions() -> dict:
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    from .checkpoint import atomic_write_bytes
+
+    atomic_write_bytes(path, text.encode())
 
 
 def _clean(obj):
@@ -71,21 +72,35 @@ class RunDirectory:
         the checkpoint are dropped, the rest kept.
     """
 
-    def __init__(self, out, scene: dict, resume: bool = False):
+    def __init__(self, out, scene: dict, resume: bool = False, source: dict | None = None):
+        from . import checkpoint
+        from .folder import ensure_folder
+
         self.path = Path(out)
         self.scene = scene
+        # what the checkpoint records of the problem: the scene file's text and path, the
+        # --set overrides, and the resolved scene that a resume must reproduce exactly
+        self.source = {"text": None, "path": None, "overrides": [], **(source or {}),
+                       "resolved": checkpoint.json_safe(scene)}
         self.t_start = time.perf_counter()
         self.timings = {"transport": 0.0, "mechanics assembly": 0.0, "mechanics solve": 0.0, "other": 0.0}
         self._history = None
         self._columns = None
         self.rows = 0
         self.checkpoint_meta = None
+        self._checkpoint_arrays = None
         if resume:
-            self.checkpoint_meta = self.read_checkpoint_meta()
-            if self.checkpoint_meta is None:
-                raise InputError(f"--resume: no checkpoint in {self.path / 'checkpoint'}")
-        self.path.mkdir(parents=True, exist_ok=True)
-        (self.path / "figures").mkdir(exist_ok=True)
+            arrays, manifest = checkpoint.read(self.path / "checkpoint")
+            diffs = checkpoint.scene_differences(manifest["scene"].get("resolved", {}), scene)
+            if diffs:
+                raise InputError(f"--resume: {self.path} holds a run of another problem; would change "
+                                 f"{'; '.join(diffs)}. Resume with no SCENE or --set to continue the "
+                                 "stored run, or use --overwrite to start afresh")
+            self.checkpoint_meta, self._checkpoint_arrays = manifest["meta"], arrays
+            # the stored problem, so that a resumed run checkpoints the same source again
+            self.source = manifest["scene"]
+        ensure_folder(self.path)
+        ensure_folder(self.path / "figures")
 
     # -- history -------------------------------------------------------------
     def history_row(self, row: dict) -> None:
@@ -100,18 +115,30 @@ class RunDirectory:
         self.rows += 1
 
     def _open_history(self, columns):
+        from .checkpoint import atomic_write_bytes
+
         path = self.path / "history.csv"
         self._columns = columns
         keep = self.checkpoint_meta["history_rows"] if self.checkpoint_meta else None
-        if keep is not None and path.exists():
-            with open(path, newline="") as fh:
-                old = list(csv.reader(fh))
-            self._history = open(path, "w", newline="")
-            self._writer = csv.DictWriter(self._history, fieldnames=columns)
-            w = csv.writer(self._history)
+        if keep is not None:
+            try:
+                with open(path, newline="") as fh:
+                    old = list(csv.reader(fh))
+            except FileNotFoundError:
+                old = []
+            if len(old) - 1 < keep:
+                raise InputError(f"--resume: {path} has {max(len(old) - 1, 0)} rows, the checkpoint was written "
+                                 f"after {keep}: refusing to continue a history with a gap; rerun with --overwrite")
+            # the kept rows are made whole aside and renamed over: a kill at any moment leaves
+            # either the old file (still longer than the checkpoint) or the new one
+            buf = io.StringIO(newline="")
+            w = csv.writer(buf)
             w.writerow(columns)
             w.writerows(old[1:1 + keep])
-            self.rows = min(keep, len(old) - 1)
+            atomic_write_bytes(path, buf.getvalue().encode(), step="history")
+            self._history = open(path, "a", newline="")
+            self._writer = csv.DictWriter(self._history, fieldnames=columns)
+            self.rows = keep
         else:
             self._history = open(path, "w", newline="")
             self._writer = csv.DictWriter(self._history, fieldnames=columns)
@@ -120,23 +147,30 @@ class RunDirectory:
 
     # -- checkpoints ---------------------------------------------------------
     def write_checkpoint(self, state: dict, meta: dict) -> None:
-        """Save ``state`` (name -> array) and ``meta`` (JSON) atomically in checkpoint/."""
-        d = self.path / "checkpoint"
-        d.mkdir(exist_ok=True)
-        tmp = d / "state.tmp.npz"
-        np.savez(tmp, **{k: np.asarray(v) for k, v in state.items()})
-        os.replace(tmp, d / "state.npz")
-        _atomic_write(d / "meta.json", json.dumps(_clean({**meta, "history_rows": self.rows}), indent=1))
+        """Save ``state`` (name -> array, stored as given) and ``meta`` (JSON) as one atomic checkpoint.
+
+        See :mod:`splitgel.run.checkpoint`; the checkpoint also records the problem
+        (:attr:`source`) so that a resume can be checked against it.
+        """
+        from . import checkpoint
+
+        checkpoint.write(self.path / "checkpoint", state, _clean({**meta, "history_rows": self.rows}),
+                         self.source)
 
     def read_checkpoint_meta(self):
-        p = self.path / "checkpoint" / "meta.json"
-        if not p.exists():
-            return None
-        return json.loads(p.read_text())
+        """The checked checkpoint's scalars (None if there is no checkpoint)."""
+        from . import checkpoint
+
+        m = checkpoint.read_manifest(self.path / "checkpoint")
+        return None if m is None else m["meta"]
 
     def read_checkpoint_state(self) -> dict:
-        with np.load(self.path / "checkpoint" / "state.npz") as z:
-            return {k: z[k] for k in z.files}
+        """The checkpoint's arrays (read and verified once, on ``resume``)."""
+        if self._checkpoint_arrays is None:
+            from . import checkpoint
+
+            self._checkpoint_arrays = checkpoint.read(self.path / "checkpoint")[0]
+        return self._checkpoint_arrays
 
     # -- summary -------------------------------------------------------------
     def write_summary(self, status: str, message: str, steps: int, final: dict, probes: dict,
@@ -163,6 +197,10 @@ class RunDirectory:
 
 
 def _fmt(v):
+    """A history cell: floats in full precision; a value not computed (None, NaN, inf) empty."""
+    if v is None:
+        return ""
     if isinstance(v, (float, np.floating)):
-        return repr(float(v))
+        v = float(v)
+        return repr(v) if math.isfinite(v) else ""
     return v

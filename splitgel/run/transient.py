@@ -138,8 +138,8 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
             return
 
 
-def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
-    rd = RunDirectory(out, scene, resume=resume)
+def run_transient(scene: dict, out, progress, resume: bool = False, source: dict | None = None) -> dict:
+    rd = RunDirectory(out, scene, resume=resume, source=source)
     tr = TransientRun(scene)
     outcfg = scene["output"]
     if resume:
@@ -172,7 +172,7 @@ def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
         log.info(message)
     except KeyboardInterrupt:
         status = "interrupted"
-        message = (f"interrupted at tbar = {box['last'].t:.6g}; continue with: splitgel run SCENE --out "
+        message = (f"interrupted at tbar = {box['last'].t:.6g}; continue with: splitgel run --out "
                    f"{rd.path} --resume")
     finally:
         last = box["last"]

@@ -285,8 +285,14 @@ def load_scene(path, overrides: list[str] | tuple = ()) -> dict:
         text = path.read_text()
     except FileNotFoundError:
         raise InputError(f"scene file not found: {path}") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+    except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read scene file {path}: {exc.__class__.__name__}") from None
+    return resolve_text(text, path, overrides)
+
+
+def resolve_text(text: str, path, overrides: list[str] | tuple = ()) -> dict:
+    """Resolve the scene whose TOML ``text`` was read from ``path`` (relative mesh files are from there)."""
+    path = Path(path)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
