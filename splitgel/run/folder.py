@@ -35,10 +35,11 @@ _NAME_MAX = 100
 def safe_name(name: str) -> str:
     """``scene.name`` as one harmless path component: no separators, no ``..``, no leading dot.
 
-    >>> safe_name("../x"), safe_name("/etc/passwd"), safe_name(".."), safe_name("cube 1")
-    ('x', 'etc_passwd', 'scene', 'cube_1')
+    >>> safe_name("../x"), safe_name("/etc/passwd"), safe_name(".."), safe_name("a/../../b")
+    ('x', 'etc_passwd', 'scene', 'a_b')
     """
-    s = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name)).strip("._")
+    s = re.sub(r"[^A-Za-z0-9._-]+", "_", str(name))
+    s = re.sub(r"_+", "_", re.sub(r"\.{2,}", "_", s)).strip("._")
     s = s[:_NAME_MAX].strip("._")
     return s or "scene"
 
@@ -50,9 +51,9 @@ def _os_error(path: Path, what: str, exc: OSError) -> InputError:
 def ensure_folder(path) -> Path:
     """Create the folder ``path`` (and parents); any OS refusal is one-line :class:`InputError`."""
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise InputError(f"output folder {path} exists and is not a folder")
     try:
+        if path.exists() and not path.is_dir():
+            raise InputError(f"output folder {path} exists and is not a folder")
         path.mkdir(parents=True, exist_ok=True)
     except FileExistsError:
         raise InputError(f"cannot create the output folder {path}: a part of the path is a file") from None

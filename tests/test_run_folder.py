@@ -1,0 +1,274 @@
+"""Issue 16: a run folder belongs to one run; resume continues that run or refuses.
+
+Resume is checked against the stored scene, a checkpoint is one atomic unit, kills
+at each write step of the checkpoint and of the history rewrite resume exactly or
+refuse with one line, and folders cannot be shared or mixed.
+"""
+
+import fcntl
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from splitgel.cli import main
+from splitgel.run.figures import read_history
+
+ROOT = Path(__file__).resolve().parents[1]
+M2 = str(ROOT / "studies" / "cube_method2.toml")
+M1 = str(ROOT / "studies" / "cube_method1.toml")
+# small and quick; time.stop_tol = 0 so every run takes the same steps to time.end
+SETS = ["mesh.cells=[2, 2, 2]", "mesh.order=1", "output.checkpoint_every=4", "time.stop_tol=0",
+        "time.end=0.02", "output.figures=false", "output.xdmf=false"]
+
+
+def _sets(*extra):
+    out = []
+    for s in (*SETS, *extra):
+        out += ["--set", s]
+    return out
+
+
+def _run(capsys, *args):
+    code = main(["run", *args, "--quiet"])
+    return code, capsys.readouterr().err
+
+
+def _one_line(code, err, *fragments):
+    assert code == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    for f in fragments:
+        assert f in err, err
+
+
+def _cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "splitgel", "run", *args, "--quiet"], capture_output=True,
+                          text=True, env={**os.environ, **(env or {})}, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """One complete run: its history is what every resumed run must reproduce."""
+    out = tmp_path_factory.mktemp("ref") / "run"
+    assert main(["run", M2, "--out", str(out), "--quiet", *_sets()]) == 0
+    return out
+
+
+def _same_history(a, b):
+    ha, hb = read_history(Path(a) / "history.csv"), read_history(Path(b) / "history.csv")
+    assert len(ha["tbar"]) == len(hb["tbar"]) > 10
+    for col in ha:
+        np.testing.assert_allclose(hb[col], ha[col], rtol=1e-9, atol=1e-12, err_msg=col)
+
+
+# -- item 1: resume is checked against the stored scene --------------------------------------
+
+@pytest.fixture
+def finished(tmp_path, reference):
+    out = tmp_path / "run"
+    shutil.copytree(reference, out)
+    return out
+
+
+def test_resume_refuses_a_changed_override_naming_the_key(finished, capsys):
+    code, err = _run(capsys, M2, "--out", str(finished), "--resume", *_sets("bath.T=290"))
+    _one_line(code, err, "bath.T (stored 283.0, given 290.0)")
+
+
+def test_resume_refuses_another_scene_file_naming_the_keys(finished, capsys):
+    code, err = _run(capsys, M1, "--out", str(finished), "--resume")
+    _one_line(code, err, "scene.physics", "scene.name")
+
+
+def test_resume_refuses_an_edited_scene_file(finished, tmp_path, capsys):
+    edited = tmp_path / "edited.toml"
+    edited.write_text(Path(M2).read_text().replace('gel = "B03"', 'gel = "B03"\nNv = 0.02'))
+    code, err = _run(capsys, str(edited), "--out", str(finished), "--resume")
+    _one_line(code, err, "material.Nv")
+
+
+def test_resume_without_scene_or_flags_continues_the_stored_run(tmp_path, reference, capsys):
+    # a run cut at its 2nd checkpoint (the copy of the checkpoint dir of a finished run would be
+    # at the end): rebuild one by resuming from the reference's scene text with the flags left out
+    out = tmp_path / "run"
+    r = _cli(M2, "--out", str(out), *_sets(), env={"SPLITGEL_TEST_KILL_AT": "state-written:3"})
+    assert r.returncode == 137
+    code, err = _run(capsys, "--out", str(out), "--resume")
+    assert code == 0, err
+    _same_history(reference, out)
+
+
+def test_resume_accepts_flags_that_agree(finished, capsys):
+    code, err = _run(capsys, M2, "--out", str(finished), "--resume", "--set", "bath.T=283.0")
+    assert code == 0, err
+
+
+def _corrupt_state(d):
+    state = next((d / "checkpoint").glob("state-*.npz"))
+    state.write_bytes(state.read_bytes()[:100])
+
+
+def _garbage_manifest(d):
+    (d / "checkpoint" / "manifest.json").write_text('{"format": 2, "state": ')
+
+
+def _old_format(d):
+    shutil.rmtree(d / "checkpoint")
+    (d / "checkpoint").mkdir()
+    (d / "checkpoint" / "meta.json").write_text('{"t": 0.01, "step": 4}')
+
+
+def _future_format(d):
+    p = d / "checkpoint" / "manifest.json"
+    p.write_text(p.read_text().replace('"format": 2', '"format": 99'))
+
+
+def _missing_state(d):
+    next((d / "checkpoint").glob("state-*.npz")).unlink()
+
+
+@pytest.mark.parametrize("damage,fragment", [(_corrupt_state, "digest"), (_garbage_manifest, "corrupt"),
+                                             (_old_format, "older splitgel"), (_future_format, "format 99"),
+                                             (_missing_state, "missing")],
+                         ids=["truncated state", "garbage manifest", "format 1", "format 99", "no state"])
+def test_damaged_checkpoint_is_refused_with_one_line(finished, capsys, damage, fragment):
+    damage(finished)
+    before = (finished / "history.csv").read_bytes()
+    code, err = _run(capsys, "--out", str(finished), "--resume")
+    _one_line(code, err, fragment)
+    assert (finished / "history.csv").read_bytes() == before  # nothing half-used
+
+
+# -- item 5: kill at every write step, then resume: exact or refused ---------------------------
+
+@pytest.mark.parametrize("point", ["state-written:2", "state-renamed:2", "manifest-written:2",
+                                   "manifest-renamed:2"])
+def test_kill_while_checkpointing_then_resume_is_exact(tmp_path, reference, point):
+    out = tmp_path / "run"
+    r = _cli(M2, "--out", str(out), *_sets(), env={"SPLITGEL_TEST_KILL_AT": point})
+    assert r.returncode == 137, r.stderr
+    assert not (out / "summary.json").exists()
+    done = _cli("--out", str(out), "--resume")
+    assert done.returncode == 0, done.stderr
+    _same_history(reference, out)
+
+
+@pytest.mark.parametrize("point", ["history-written:1", "history-renamed:1"])
+def test_kill_while_rewriting_history_then_resume_is_exact(tmp_path, reference, point):
+    out = tmp_path / "run"
+    # killed between checkpoints: the history runs past the 2nd checkpoint
+    r = _cli(M2, "--out", str(out), *_sets(), env={"SPLITGEL_TEST_KILL_AT": "state-written:3"})
+    assert r.returncode == 137
+    rows = len(read_history(out / "history.csv")["tbar"])
+    meta = json.loads((out / "checkpoint" / "manifest.json").read_text())["meta"]
+    assert rows > meta["history_rows"] > 0
+    r = _cli("--out", str(out), "--resume", env={"SPLITGEL_TEST_KILL_AT": point})
+    assert r.returncode == 137, r.stderr
+    # never truncated in place: the old rows (or exactly the checkpoint's) are all there
+    assert len(read_history(out / "history.csv")["tbar"]) in (rows, meta["history_rows"])
+    done = _cli("--out", str(out), "--resume")
+    assert done.returncode == 0, done.stderr
+    _same_history(reference, out)
+
+
+# -- item 2: one folder, one run ---------------------------------------------------------------
+
+def _digest(p):
+    return hashlib.sha256(Path(p).read_bytes()).hexdigest()
+
+
+def test_second_run_on_a_run_folder_is_refused_and_leaves_it_intact(finished, capsys):
+    before = {p.name: _digest(p) for p in finished.iterdir() if p.is_file()}
+    code, err = _run(capsys, M2, "--out", str(finished), *_sets())
+    _one_line(code, err, "not empty", "--overwrite")
+    assert {p.name: _digest(p) for p in finished.iterdir() if p.is_file()} == before
+
+
+def test_locked_folder_is_refused(tmp_path, capsys):
+    from splitgel.run.folder import RunFolder
+
+    out = tmp_path / "run"
+    with RunFolder(out):
+        code, err = _run(capsys, M2, "--out", str(out), *_sets())
+        _one_line(code, err, "in use by another splitgel process", f"pid {os.getpid()}")
+    # released with the holder
+    with RunFolder(out, resume=True):
+        pass
+
+
+def test_overwrite_clears_a_run_folder_and_nothing_else(tmp_path, finished, capsys):
+    stale = finished / "figures" / "old.png"
+    stale.write_bytes(b"x")
+    code, err = _run(capsys, M2, "--out", str(finished), "--overwrite", *_sets("time.end=0.01"))
+    assert code == 0, err
+    assert not stale.exists()
+    assert read_history(finished / "history.csv")["tbar"][-1] == pytest.approx(0.01)
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("keep me")
+    code, err = _run(capsys, M2, "--out", str(foreign), "--overwrite", *_sets())
+    _one_line(code, err, "not a splitgel folder")
+    assert (foreign / "thesis.tex").read_text() == "keep me"
+    code, err = _run(capsys, M2, "--out", str(foreign), *_sets())
+    _one_line(code, err, "not empty")
+
+
+def test_two_runs_started_at_once_one_refuses_the_other_is_intact(tmp_path, reference):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "splitgel", "run", M2, "--out", str(out), "--quiet", *_sets()]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    res = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
+    for p in procs:
+        p.stdout.close()
+        p.stderr.close()
+    codes = sorted(c for c, _ in res)
+    assert codes == [0, 2], res
+    err = next(e for c, e in res if c == 2)
+    assert err.count("\n") == 1 and ("in use" in err or "not empty" in err), err
+    _same_history(reference, out)
+    assert json.loads((out / "summary.json").read_text())["status"] == "ok"
+
+
+def test_lock_dies_with_its_process(tmp_path):
+    out = tmp_path / "run"
+    r = _cli(M2, "--out", str(out), *_sets(), env={"SPLITGEL_TEST_KILL_AT": "state-written:2"})
+    assert r.returncode == 137
+    fd = os.open(out / ".splitgel.lock", os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # raises if the dead run still held it
+    finally:
+        os.close(fd)
+
+
+@pytest.mark.parametrize("name,expect", [("../x", "x"), ("/tmp/abs", "tmp_abs"), ("..", "scene"),
+                                         ("a/../../b", "a_b")])
+def test_scene_name_is_one_path_component(tmp_path, monkeypatch, capsys, name, expect):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    code, err = _run(capsys, M2, *_sets(f'scene.name="{name}"', "time.end=1e-5"))
+    assert code == 0, err
+    assert [p.name for p in (work / "runs").iterdir()] == [expect]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["work"]
+
+
+@pytest.mark.parametrize("make", ["file", "under_file", "too_long", "proc"])
+def test_unusable_output_path_is_exit_2(tmp_path, capsys, make):
+    if make == "file":
+        out = tmp_path / "f"
+        out.write_text("")
+    elif make == "under_file":
+        (tmp_path / "f").write_text("")
+        out = tmp_path / "f" / "run"
+    elif make == "too_long":
+        out = tmp_path / ("x" * 300)
+    else:
+        out = Path("/proc/splitgel-cannot-be-here")
+    code, err = _run(capsys, M2, "--out", str(out), *_sets())
+    _one_line(code, err, str(out)[:40])
