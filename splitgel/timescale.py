@@ -46,8 +46,11 @@ def swelling_time(tbar, stretch, s0, s_inf, tol=0.01):
     return float(tbar[k - 1] + w * (tbar[k] - tbar[k - 1]))
 
 
-def compare(out, cells=(4, 4, 4), order=1, tol=0.01, extra=(), quiet=True) -> dict:
+def compare(out, cells=(4, 4, 4), order=1, tol=0.01, extra=(), quiet=True, overwrite=False) -> dict:
     """Run the three cube scenes into ``out/<run>`` and write the comparison.
+
+    ``out`` is locked while the comparison runs; a non-empty ``out`` is refused
+    unless ``overwrite`` and it is an earlier comparison's folder (then it is cleared).
 
     Returns
     -------
@@ -55,6 +58,13 @@ def compare(out, cells=(4, 4, 4), order=1, tol=0.01, extra=(), quiet=True) -> di
         ``rows`` (one per run: swelling time in tbar and seconds, final stretch at D,
         wall time), ``ratio`` (method 1 / method 2) and ``sentence``.
     """
+    from .run.folder import RunFolder
+
+    with RunFolder(out, kind="demo", overwrite=overwrite):
+        return _compare(Path(out), cells, order, tol, extra, quiet)
+
+
+def _compare(out, cells, order, tol, extra, quiet) -> dict:
     from .equilibrium import free_swelling
     from .run import run_scene
     from .run.figures import read_history

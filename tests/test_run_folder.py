@@ -48,7 +48,7 @@ def _one_line(code, err, *fragments):
 
 
 def _cli(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "splitgel", "run", *args, "--quiet"], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "splitgel", "run", *args, "--quiet"], capture_output=True, check=False,
                           text=True, env={**os.environ, **(env or {})}, timeout=300)
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 
 from ..errors import InputError, NumericalFailure
@@ -31,7 +32,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+
     parser = _Parser(prog="splitgel", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"splitgel {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser, required=True)
     for name, module in COMMANDS.items():
@@ -44,11 +48,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from ..run.progress import ProgressAwareHandler
+
+    handler = ProgressAwareHandler()
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
     logging.basicConfig(
         # INFO (what is being built, where a run stops) only for a person at a terminal
         level=logging.DEBUG if args.verbose else (
             logging.INFO if sys.stderr.isatty() and not getattr(args, "quiet", False) else logging.WARNING),
-        format="%(levelname)s %(name)s: %(message)s",
+        # a log line clears the progress line first and redraws it after: never glued together
+        handlers=[handler],
     )
     if not args.verbose:
         # scikit-fem and FiPy announce every basis they build at INFO
@@ -65,6 +74,21 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("splitgel: interrupted\n")
         return 130
+    except BrokenPipeError:
+        # the reader went away (``splitgel ... | head``): say nothing more, and keep Python's
+        # own flush at exit from raising again on the closed pipe
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+    except MemoryError:
+        sys.stderr.write("splitgel: error: out of memory: the problem does not fit this machine; use fewer "
+                         "mesh.cells (see solver.memory_limit_gb)\n")
+        return 2
+    except OSError as exc:
+        # the environment refused (disk full, permissions, a path that cannot exist): one line
+        where = f" {exc.filename}" if exc.filename else ""
+        sys.stderr.write(f"splitgel: error: cannot use{where}: {exc.strerror or exc}\n")
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

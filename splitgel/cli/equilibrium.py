@@ -91,9 +91,9 @@ def _compute(eq, args):
 
 def _write(out, eq, states, folds, window):
     from ..equilibrium.plot import plot_curve
+    from ..run.folder import ensure_folder
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_folder(Path(out))
     rows = [{**s.as_dict(), "branch": s.branch} for s in states]
     with open(out / "equilibrium.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))

@@ -22,20 +22,29 @@ def add_parser(sub):
 
 
 def main(args) -> int:
-    from ..validation import discover
+    from ..validation import describe, discover
 
-    cases = discover(args.dir)
+    known = describe(args.dir)
     if args.names == ["list"]:
-        for name, mod in sorted(cases.items()):
-            print(f"{name:24s} {getattr(mod, 'DESCRIPTION', '')}")
+        for name, text in sorted(known.items()):
+            print(f"{name:24s} {text}")
         return 0
-    names = args.names or sorted(cases)
-    unknown = [n for n in names if n not in cases]
+    names = args.names or sorted(known)
+    unknown = [n for n in names if n not in known]
     if unknown:
-        raise InputError(f"unknown validation case {unknown[0]!r}; known: {', '.join(sorted(cases))}")
-    from ..report import markdown_table, write_report
+        raise InputError(f"unknown validation case {unknown[0]!r}; known: {', '.join(sorted(known))}")
+    from ..run.folder import RunFolder
 
     out = Path(args.out)
+    # the report folder is validate's own: an earlier report there is replaced, anything else refused
+    with RunFolder(out, kind="validate", overwrite=True):
+        cases = discover(args.dir)
+        return _run_cases(cases, names, out, args)
+
+
+def _run_cases(cases, names, out, args) -> int:
+    from ..report import markdown_table, write_report
+
     index = []
     for name in names:
         log.info("validation case %s", name)

@@ -140,8 +140,14 @@ def sweep(mech, targets, param="T", mu=0.0, T=None, start=None, u0=None, dT0=0.5
                 continue
             step = abs(trial - cur) / 2.0
             if step < dT_min:
-                msg = (f"Newton did not converge from {param}={cur:.6g} {unit}, step "
-                       f"{abs(trial - cur):.3g} {unit}: limit point of the FEM path ({why})")
+                if prev is None and cur == float(start):
+                    # not one step left the start: a limit point there is unlikely; a solver limit is not
+                    msg = (f"Newton did not converge on any step from the start {param}={cur:.6g} {unit} "
+                           f"(down to {abs(trial - cur):.3g} {unit}): no point of the path beyond the start "
+                           f"was computed; check solver.newton_maxit / solver.newton_rtol ({why})")
+                else:
+                    msg = (f"Newton did not converge from {param}={cur:.6g} {unit}, step "
+                           f"{abs(trial - cur):.3g} {unit}: limit point of the FEM path ({why})")
                 log.info(msg)
                 raise ContinuationStopped(msg, {param: cur, "tried_step": abs(trial - cur), "why": why},
                                           param, (cur, res), abs(trial - cur), why)

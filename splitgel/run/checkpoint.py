@@ -19,6 +19,7 @@ import hashlib
 import json
 import logging
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -137,9 +138,7 @@ def read_manifest(folder: Path, quiet: bool = False) -> dict | None:
         return None
     try:
         manifest = json.loads(path.read_text())
-        if not isinstance(manifest, dict):
-            raise ValueError("not an object")
-        fmt = manifest.get("format")
+        fmt = manifest.get("format") if isinstance(manifest, dict) else "not an object"
     except (OSError, ValueError, UnicodeDecodeError) as exc:
         if quiet:
             return None
@@ -180,7 +179,7 @@ def read(folder: Path) -> tuple[dict, dict]:
     try:
         with np.load(state) as z:
             arrays = {k: z[k] for k in z.files}
-    except Exception as exc:  # any decoding error of a file whose digest matched: still one line
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:  # damaged yet matching its digest
         raise InputError(f"{state} cannot be read ({exc.__class__.__name__}): refusing to resume") from None
     if sorted(arrays) != sorted(manifest["arrays"]):
         raise InputError(f"{state} holds {sorted(arrays)}, the manifest {sorted(manifest['arrays'])}: "

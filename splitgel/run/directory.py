@@ -12,7 +12,6 @@ import csv
 import io
 import json
 import math
-import os
 import platform
 import time
 from importlib import metadata

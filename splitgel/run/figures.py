@@ -13,7 +13,8 @@ def read_history(path) -> dict:
         rows = list(csv.DictReader(fh))
     if not rows:
         return {}
-    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+    # an empty field is a value not computed (nothing non-finite is ever written): NaN here
+    return {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows]) for k in rows[0]}
 
 
 def history_figure(rd) -> None:

@@ -106,7 +106,7 @@ class RunFolder:
         self.kind, self.resume, self.overwrite = kind, resume, overwrite
         self._fd = None
 
-    def __enter__(self) -> "RunFolder":
+    def __enter__(self) -> RunFolder:
         import fcntl
 
         path = ensure_folder(self.path)

@@ -68,7 +68,7 @@ def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
     except ContinuationStopped as stop:
         status = "failed"
         message = f"continuation stopped: {stop}"
-        log.warning(message)
+        log.info(message)  # the command line reports it once, on stderr
         if stop.last is not None:
             value, res = stop.last
             T = value if param == "T" else T0
@@ -97,8 +97,10 @@ def _figure(rd, param, stopped_at=None):
     from ..scene import gel_of
     from .figures import read_history
 
+    if not rd.scene["output"]["figures"] or not (rd.path / "history.csv").exists():
+        return  # a run that failed before its first point has nothing to draw
     h = read_history(rd.path / "history.csv")
-    if not h or not rd.scene["output"]["figures"]:
+    if not h:
         return
     fig, ax = new_figure((5.5, 4.2))
     ini = rd.scene["initial"]

@@ -132,7 +132,7 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
         box["last"] = s
         if outcfg["checkpoint_every"] and s.step % outcfg["checkpoint_every"] == 0:
             checkpoint(s)
-        progress.update(f"tbar = {s.t:.4g}  dt = {s.stats.get('dt', 0):.3g}  "
+        progress.update(f"tbar = {s.t:.4g} / {scene['time']['end']:g}  dt = {s.stats.get('dt', 0):.3g}  "
                         f"fs {s.stats.get('fs_iterations', 0)}  newton {s.stats.get('newton_iterations', 0)}")
         if stop.requested:
             return
