@@ -322,10 +322,11 @@ def run_case(case: dict, out: Path, timeout: float = 600.0) -> dict:
         ranges = field_ranges(out)
         ok_end = True
         if "diffusion" in scene["scene"]["physics"] and "mu" in ranges:
-            from splitgel.run.setup import bath_jump_mu, initial_stretches
+            from splitgel.run.setup import bath_jump_mu, free_axis, initial_stretches
             from splitgel.scene import gel_of
 
-            mu0 = bath_jump_mu(initial_stretches(scene, gel_of(scene)), scene["bath"]["T"], gel_of(scene))
+            mu0 = bath_jump_mu(initial_stretches(scene, gel_of(scene)), scene["bath"]["T"], gel_of(scene),
+                               free_axis(scene))
             lo, hi = min(mu0, scene["bath"]["mu"]), max(mu0, scene["bath"]["mu"])
             vlo, vhi = ranges["mu"]
             slack = 1e-9 * (hi - lo)

@@ -78,16 +78,32 @@ def initial_stretches(scene: dict, gel: Gel) -> tuple[float, float, float]:
     return tuple(ls)
 
 
-def bath_jump_mu(F0: tuple, T1: float, gel: Gel) -> float:
+def free_axis(scene: dict) -> int:
+    """The mesh axis whose faces are stress-free in the initial state.
+
+    ``"layer"``: the thickness (the last mesh axis: 2 in 3-D, 1 in a 2-D section),
+    the lateral stretches being held at ``initial.lam0``.  ``"uniaxial"`` holds the
+    thickness and leaves the lateral axis 0 free; ``"free"`` and explicit stretches
+    use axis 0 (for explicit stretches axis 0 must be a free direction).
+    """
+    if scene["initial"]["stretch"] == "layer":
+        return 2 if scene["scene"]["kind"] == "3d" else 1
+    return 0
+
+
+def bath_jump_mu(F0: tuple, T1: float, gel: Gel, axis: int = 0) -> float:
     """Chemical potential of the unchanged mesh state at temperature ``T1``.
 
-    The value that keeps the x direction of ``F0`` stress-free at ``T1``:
-    ``mu = m1(J0, T1) + Nv (l1^2 - 1)/J0``.  For an isotropic ``F0`` this is the
-    free-swelling relation (Eq. 54): for the cube 303 K -> 283 K, -0.0160537.
+    The value that keeps the free direction ``axis`` of ``F0`` stress-free at ``T1``:
+    ``mu = m1(J0, T1) + Nv (l_axis^2 - 1)/J0``.  For an isotropic ``F0`` this is the
+    free-swelling relation (Eq. 54): for the cube 303 K -> 283 K, -0.0160537.  For a
+    constrained start the held directions carry the stress, so ``axis`` must be the
+    free one (:func:`free_axis`): taking a held stretch would put the gel out of
+    equilibrium at t = 0.
     """
-    l1 = F0[0]
+    lk = F0[axis]
     J0 = F0[0] * F0[1] * F0[2]
-    return float(law.m1(J0, T1, gel) + gel.Nv * (l1**2 - 1.0) / J0)
+    return float(law.m1(J0, T1, gel) + gel.Nv * (lk**2 - 1.0) / J0)
 
 
 def mechanics_bcs(scene: dict) -> dict:

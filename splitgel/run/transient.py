@@ -21,7 +21,7 @@ from ..scene import gel_of
 from .directory import RunDirectory
 from .frames import FieldWriter
 from .interrupt import stop_between_steps
-from .setup import bath_jump_mu, build_mesh, containing_elements, initial_stretches, probe_points
+from .setup import bath_jump_mu, build_mesh, containing_elements, free_axis, initial_stretches, probe_points
 from .static import build_mechanics
 
 log = logging.getLogger(__name__)
@@ -67,7 +67,7 @@ class TransientRun:
         T_gel = T0 if self.has_heat else T1
         self.T_init = np.full(ncells, float(T_gel))
         if self.has_diff:
-            mu_gel = bath_jump_mu(F0, T_gel, gel)
+            mu_gel = bath_jump_mu(F0, T_gel, gel, free_axis(scene))
             self.mu_init = np.full(ncells, mu_gel)
             self.solvent = SolventAdapter(SolventTransport(mesh, faces, mu_bath, self.mu_init, axisymmetric=axisym,
                                                            solver=sv["transport"], tol=sv["transport_tol"]), J0)
@@ -83,7 +83,8 @@ class TransientRun:
         self.split = OperatorSplit(self.mech, gel, J0, solvent=self.solvent, heat=self.heat,
                                    control=_control(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
                                    T_init=T_gel if self.has_heat else T1,
-                                   mu_scale=max(abs(mu_bath - mu_gel), abs(mu_bath - bath_jump_mu(F0, T1, gel))),
+                                   mu_scale=max(abs(mu_bath - mu_gel),
+                                                abs(mu_bath - bath_jump_mu(F0, T1, gel, free_axis(scene)))),
                                    T_scale=abs(T1 - T0))
         self.time_scale_s = scene["scene"]["length_m"] ** 2 / gel.D
 
