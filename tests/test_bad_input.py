@@ -131,3 +131,85 @@ def test_subprocess_no_traceback(tmp_path, sets):
     assert "Traceback" not in done.stderr, done.stderr
     assert done.stderr.startswith("splitgel: error: "), done.stderr
     assert done.stderr.count("\n") == 1, done.stderr
+
+
+# -- issue 16, item 4: sizes, mesh files, tolerances, derived quantities ------------------------
+
+@pytest.mark.parametrize("sets,match", [
+    (["mesh.cells=[1000, 1000, 1000]"], "expected peak memory"),
+    (["mesh.cells=[200, 200, 200]", "mesh.order=2"], "expected peak memory"),
+    (["mesh.cells=[40, 40, 40]", "solver.memory_limit_gb=0.01"], "solver.memory_limit_gb"),
+], ids=["1e9 cells", "8e6 cells order 2", "override key"])
+def test_too_large_is_refused_before_allocating(tmp_path, capsys, sets, match):
+    import resource
+    import time
+
+    t0, rss0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    code, err = cli(capsys, STATIC, tmp_path / "run", *sets)
+    assert_one_clean_line(code, err, match)
+    assert "fewer" in err  # says how to go on
+    # refused from the estimate, not after trying: quick, and no memory taken
+    assert time.perf_counter() - t0 < 5.0
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0 < 100_000  # KB
+
+
+def test_memory_limit_is_the_smaller_of_total_and_address_space(monkeypatch):
+    import resource
+
+    from splitgel.run import setup
+
+    total = setup.memory_limit_bytes({"solver": {"memory_limit_gb": 0.0}})
+    assert total > 0
+    monkeypatch.setattr(resource, "getrlimit", lambda what: (2 * 1024**3, resource.RLIM_INFINITY))
+    assert setup.memory_limit_bytes({"solver": {"memory_limit_gb": 0.0}}) == min(total, 2 * 1024**3)
+    assert setup.memory_limit_bytes({"solver": {"memory_limit_gb": 3.0}}) == 3 * 1024**3
+
+
+def _write_mesh(path, points, cells):
+    import meshio
+
+    meshio.write(str(path), meshio.Mesh(points, [("hexahedron", cells)]))
+
+
+HEX = [[0, 1, 3, 2, 4, 5, 7, 6]]
+CUBE = [[x, y, z] for z in (0.0, 1.0) for y in (0.0, 1.0) for x in (0.0, 1.0)]
+
+
+@pytest.mark.parametrize("points,cells,match", [
+    ([[float("nan"), 0, 0]] + CUBE[1:], HEX, "not finite"),
+    (CUBE, [[0, 1, 3, 2, 4, 5, 7, 8]], "refers to point 8"),
+    ([[0, 0, 0]] * 8, HEX, "degenerate"),
+    ([[x, y, 0.0] for x, y, _ in CUBE], HEX, "degenerate"),
+], ids=["NaN coordinate", "out-of-range connectivity", "all points equal", "flat cell"])
+def test_bad_mesh_file_contents_exit_2(tmp_path, capsys, points, cells, match):
+    import numpy as np
+
+    f = tmp_path / "m.vtu"
+    _write_mesh(f, np.array(points, dtype=float), np.array(cells))
+    code, err = cli(capsys, STATIC, tmp_path / "run", "mesh.shape='file'", f"mesh.file='{f}'")
+    assert_one_clean_line(code, err, match)
+
+
+@pytest.mark.parametrize("sets,match", [
+    (["solver.newton_rtol=-1e-9"], "solver.newton_rtol must be positive"),
+    (["solver.transport_tol=-1"], "solver.transport_tol must be positive"),
+    (["solver.newton_rtol=0"], "solver.newton_rtol must be positive"),
+    (["material.D=1e-320"], "material.D"),
+    (["material.D=5e-324"], "material.D"),
+    (["scene.length_m=1e300", "material.D=1e-300"], "tbar"),
+    (["time.end=1e308", "scene.length_m=1e10"], "time.end"),
+    (["solver.memory_limit_gb=-1"], "solver.memory_limit_gb"),
+], ids=["newton_rtol<0", "transport_tol<0", "newton_rtol=0", "subnormal D", "smallest D", "huge L^2/D",
+        "t_s overflow", "negative memory limit"])
+def test_bad_tolerances_and_derived_quantities_exit_2(tmp_path, capsys, sets, match):
+    code, err = cli(capsys, M1, tmp_path / "run", *sets)
+    assert_one_clean_line(code, err, match)
+
+
+def test_non_finite_value_is_an_empty_history_field(tmp_path):
+    from splitgel.run.directory import RunDirectory
+
+    rd = RunDirectory(tmp_path / "r", {"scene": {}})
+    rd.history_row({"a": 1.5, "b": float("nan"), "c": float("inf"), "d": None})
+    rd.close()
+    assert (tmp_path / "r" / "history.csv").read_text().splitlines() == ["a,b,c,d", "1.5,,,"]

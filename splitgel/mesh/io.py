@@ -78,6 +78,7 @@ def load(path, boundaries=None, dim=None):
     cls_name, facet_types = _VOLUME_TYPES[vtype]
     p = np.asarray(m.points, dtype=float)[:, :dim]
     t = np.vstack([c.data for c in m.cells if c.type == vtype])
+    _check_points_and_cells(path, p, t, vtype)
     used = np.unique(t)
     # Orphan points (e.g. geometry points of a .msh) would become FiPy vertices
     # without cells; renumber to the used ones only.
@@ -88,6 +89,7 @@ def load(path, boundaries=None, dim=None):
     except Exception as exc:
         raise InputError(f"{path}: malformed {vtype} cells: {exc}") from None
 
+    _check_cell_volumes(path, mesh, vtype)
     tags = _physical_facets(m, mesh, facet_types, remap)
     for name, test in (boundaries or {}).items():
         tags[name] = mesh.facets_satisfying(test, boundaries_only=True)
@@ -95,6 +97,45 @@ def load(path, boundaries=None, dim=None):
         mesh = mesh.with_boundaries(tags)
     log.info("read %s: %s, %d elements, boundaries %s", path, cls_name, mesh.t.shape[1], sorted(tags))
     return mesh
+
+
+def _check_points_and_cells(path, p, t, vtype) -> None:
+    """Refuse non-finite coordinates, out-of-range connectivity and cells with a repeated vertex."""
+    bad = np.flatnonzero(~np.all(np.isfinite(p), axis=1))
+    if bad.size:
+        raise InputError(f"{path}: {bad.size} point coordinates are not finite (first: point {int(bad[0])})")
+    out = np.flatnonzero(np.any((t < 0) | (t >= len(p)), axis=1))
+    if out.size:
+        k = int(out[0])
+        idx = int(t[k][(t[k] < 0) | (t[k] >= len(p))][0])
+        raise InputError(f"{path}: {vtype} cell {k} refers to point {idx}, but the file has {len(p)} points "
+                         "(numbered from 0)")
+    srt = np.sort(t, axis=1)
+    rep = np.flatnonzero(np.any(srt[:, 1:] == srt[:, :-1], axis=1))
+    if rep.size:
+        raise InputError(f"{path}: {rep.size} {vtype} cells are degenerate (a vertex repeated; first: "
+                         f"cell {int(rep[0])})")
+
+
+#: the centre of each reference cell, where the Jacobian of a degenerate cell vanishes
+_REF_CENTRE = {"hexahedron": 0.5, "quad": 0.5, "tetra": 0.25, "triangle": 1 / 3}
+
+
+def _check_cell_volumes(path, mesh, vtype) -> None:
+    """Refuse cells of (numerically) zero volume: their Jacobian at the centre vanishes."""
+    dim = mesh.p.shape[0]
+    centre = np.full((dim, 1), _REF_CENTRE[vtype])
+    mapping = mesh.mapping()
+    # the determinant by hand: skfem's detDF raises (without saying where) on a zero one
+    J = np.array([[mapping.J(i, j, centre)[:, 0] for j in range(dim)] for i in range(dim)])
+    det = np.abs(np.linalg.det(np.moveaxis(J, -1, 0)))
+    extent = float(np.max(np.ptp(mesh.p, axis=1))) if mesh.p.shape[1] > 1 else 0.0
+    # relative to the size a cell of the bounding box would have; 1e-12 leaves real slivers alone
+    scale = (extent ** dim) / max(1, mesh.t.shape[1])
+    flat = np.flatnonzero(~(det > 1e-12 * scale)) if scale > 0 else np.arange(mesh.t.shape[1])
+    if flat.size:
+        raise InputError(f"{path}: {flat.size} {vtype} cells are degenerate (zero volume; first: cell "
+                         f"{int(flat[0])})")
 
 
 def _physical_facets(m, mesh, facet_types, remap):

@@ -12,12 +12,87 @@ from ..material import law
 from ..material.params import Gel
 
 
+def memory_limit_bytes(scene: dict) -> int:
+    """The memory a run may expect to use: ``solver.memory_limit_gb``, else a machine limit.
+
+    The machine limit is deterministic (not the memory free at the moment): the smaller
+    of the total physical memory and the process's address-space limit (RLIMIT_AS).
+    """
+    import os
+    import resource
+
+    gb = scene["solver"]["memory_limit_gb"]
+    if gb > 0:
+        return int(gb * 1024**3)
+    limits = []
+    try:
+        limits.append(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):
+        pass
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY and soft > 0:
+        limits.append(int(soft))
+    return min(limits) if limits else 1 << 62
+
+
+#: measured peak memory (issue 16), static 3-D cube, SuperLU, order 1 and 2: about
+#: 100 MB + 720 B x dofs^(4/3) (6.6e3 dofs: +105-115 MB; 2.8e4 dofs: +605 MB)
+_BASE_BYTES = 150e6
+_LU_BYTES_3D = 720.0
+#: 2-D fill grows far slower; a generous constant per dof
+_BYTES_PER_DOF_2D = 4000.0
+#: the transport's FiPy mesh and matrices, per cell
+_BYTES_PER_CELL_TRANSPORT = 5000.0
+
+
+def resource_estimate(scene: dict, ncells: int, npoints_order1: int) -> dict:
+    """Displacement dofs and expected peak memory (bytes) of a run on a mesh of this size.
+
+    Parameters
+    ----------
+    scene : dict
+        The resolved scene (dimension, order, physics).
+    ncells, npoints_order1 : int
+        Cells and vertices of the mesh; order 2 adds about seven nodes per vertex in 3-D
+        (three in 2-D).
+    """
+    dim = 3 if scene["scene"]["kind"] == "3d" else 2
+    nodes = float(npoints_order1) * (2 ** dim if scene["mesh"]["order"] == 2 else 1)
+    dofs = dim * nodes
+    mech = _LU_BYTES_3D * dofs ** (4 / 3) if dim == 3 else _BYTES_PER_DOF_2D * dofs
+    transport = _BYTES_PER_CELL_TRANSPORT * ncells if set(scene["scene"]["physics"]) - {"mechanics"} else 0.0
+    return {"dofs": dofs, "cells": float(ncells), "bytes": _BASE_BYTES + mech + transport}
+
+
+def check_size(scene: dict, ncells: float, npoints: float) -> None:
+    """Refuse (InputError) a mesh whose expected peak memory is above :func:`memory_limit_bytes`.
+
+    Called before anything of that size is allocated: a box's counts come from
+    ``mesh.cells``, a file's from the file.
+    """
+    est = resource_estimate(scene, ncells, npoints)
+    limit = memory_limit_bytes(scene)
+    if est["bytes"] > limit:
+        src = f"mesh.cells = {scene['mesh']['cells']}" if scene["mesh"]["shape"] != "file" else \
+            f"mesh.file ({int(ncells)} cells)"
+        how = "solver.memory_limit_gb" if scene["solver"]["memory_limit_gb"] > 0 else \
+            "the smaller of total memory and the address-space limit"
+        raise InputError(f"{src} at order {scene['mesh']['order']} gives about {est['dofs']:.3g} dofs and an "
+                         f"expected peak memory of {est['bytes'] / 1024**3:.3g} GB, above the limit of "
+                         f"{limit / 1024**3:.3g} GB ({how}); use fewer mesh.cells or order 1, or raise "
+                         "solver.memory_limit_gb if the estimate is too cautious")
+
+
 def build_mesh(scene: dict):
     """The scene's scikit-fem mesh with named boundaries (the one mesh of the run)."""
     from .. import mesh as meshes
 
     m, kind = scene["mesh"], scene["scene"]["kind"]
     elem = m["element"]
+    if m["shape"] != "file":
+        # sized from mesh.cells before anything is allocated
+        cells = [float(c) for c in m["cells"]]
+        check_size(scene, float(np.prod(cells)), float(np.prod([c + 1 for c in cells])))
     if m["shape"] == "file":
         mesh = meshes.load(m["file"])
     elif m["shape"] == "box":
@@ -31,6 +106,8 @@ def build_mesh(scene: dict):
         mesh = meshes.axisym_disk(m["size"][0], m["size"][1], m["cells"], kind=elem)
     else:  # pragma: no cover - the loader rejects other shapes
         raise InputError(f"unknown mesh.shape {m['shape']!r}")
+    if m["shape"] == "file":
+        check_size(scene, mesh.t.shape[1], mesh.p.shape[1])
     if m["distort"] > 0:
         mesh = meshes.distort(mesh, m["distort"], seed=0)
     dim = mesh.p.shape[0]

@@ -206,6 +206,10 @@ def _check_values(doc: dict) -> None:
         raise InputError("time steps must satisfy dt_min <= dt0 <= dt_max")
     if doc["solver"]["newton_maxit"] < 1:
         raise InputError(f"solver.newton_maxit must be >= 1, got {doc['solver']['newton_maxit']}")
+    _positive(doc, "solver", "newton_rtol")
+    _positive(doc, "solver", "transport_tol")
+    _positive(doc, "solver", "memory_limit_gb", strict=False)
+    _check_time_scale(doc)
     if doc["solver"]["transport"] not in ("lu", "pcg", "gmres"):
         raise InputError(f"solver.transport must be lu, pcg or gmres, got {doc['solver']['transport']!r}")
     if doc["output"]["every"] < 1 or doc["output"]["checkpoint_every"] < 0:
@@ -228,6 +232,26 @@ def _check_values(doc: dict) -> None:
         raise InputError("give load.T or load.mu, not both")
     if "diffusion" in phys:
         _check_bath_has_equilibrium(doc)
+
+
+def _check_time_scale(doc):
+    """Quantities derived from the keys must be finite too: tbar's clock L^2 / D and time.end in seconds.
+
+    A subnormal D or an extreme length passes every per-key check yet would write inf
+    and nan into the history's ``t_s``.
+    """
+    import sys
+
+    L, D = doc["scene"]["length_m"], doc["material"]["D"]
+    if D < sys.float_info.min:
+        raise InputError(f"material.D = {D!r} m^2/s is below the smallest normal number: not a diffusivity")
+    scale = L * L / D
+    if not (math.isfinite(scale) and scale > 0):
+        raise InputError(f"scene.length_m = {L!r} m and material.D = {D!r} m^2/s give tbar's time scale "
+                         f"L^2/D = {scale!r} s: not a finite positive number")
+    if not math.isfinite(doc["time"]["end"] * scale):
+        raise InputError(f"time.end = {doc['time']['end']!r} is {doc['time']['end'] * scale!r} s "
+                         f"(L^2/D = {scale:.3g} s): not finite")
 
 
 def _check_bath_has_equilibrium(doc):
