@@ -272,3 +272,20 @@ def test_unusable_output_path_is_exit_2(tmp_path, capsys, make):
         out = Path("/proc/splitgel-cannot-be-here")
     code, err = _run(capsys, M2, "--out", str(out), *_sets())
     _one_line(code, err, str(out)[:40])
+
+
+def test_resume_refuses_a_changed_mesh_file(tmp_path):
+    from splitgel.errors import InputError
+    from splitgel.run.directory import RunDirectory
+
+    f = tmp_path / "m.msh"
+    f.write_text("mesh v1")
+    scene = {"mesh": {"shape": "file", "file": str(f)}}
+    rd = RunDirectory(tmp_path / "run", scene)
+    rd.history_row({"t": 0.0})
+    rd.write_checkpoint({"u": np.zeros(3)}, {"t": 0.0})
+    rd.close()
+    RunDirectory(tmp_path / "run", scene, resume=True).close()  # unchanged: accepted
+    f.write_text("mesh v2")
+    with pytest.raises(InputError, match="mesh file .* content changed"):
+        RunDirectory(tmp_path / "run", scene, resume=True)

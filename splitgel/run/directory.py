@@ -80,7 +80,7 @@ class RunDirectory:
         # what the checkpoint records of the problem: the scene file's text and path, the
         # --set overrides, and the resolved scene that a resume must reproduce exactly
         self.source = {"text": None, "path": None, "overrides": [], **(source or {}),
-                       "resolved": checkpoint.json_safe(scene)}
+                       "resolved": checkpoint.json_safe(scene), "mesh_file_sha256": _mesh_digest(scene)}
         self.t_start = time.perf_counter()
         self.timings = {"transport": 0.0, "mechanics assembly": 0.0, "mechanics solve": 0.0, "other": 0.0}
         self._history = None
@@ -95,6 +95,10 @@ class RunDirectory:
                 raise InputError(f"--resume: {self.path} holds a run of another problem; would change "
                                  f"{'; '.join(diffs)}. Resume with no SCENE or --set to continue the "
                                  "stored run, or use --overwrite to start afresh")
+            stored_mesh = manifest["scene"].get("mesh_file_sha256")
+            if stored_mesh != self.source["mesh_file_sha256"]:
+                raise InputError(f"--resume: the mesh file {scene['mesh']['file']} is not the one the run in "
+                                 f"{self.path} started from (its content changed); use --overwrite to start afresh")
             self.checkpoint_meta, self._checkpoint_arrays = manifest["meta"], arrays
             # the stored problem, so that a resumed run checkpoints the same source again
             self.source = manifest["scene"]
@@ -193,6 +197,19 @@ class RunDirectory:
         if self._history is not None:
             self._history.close()
             self._history = None
+
+
+def _mesh_digest(scene: dict) -> str | None:
+    """SHA-256 of the scene's mesh file (None for a built mesh or an unreadable file)."""
+    import hashlib
+
+    m = scene.get("mesh", {})
+    if m.get("shape") != "file" or not m.get("file"):
+        return None
+    try:
+        return hashlib.sha256(Path(m["file"]).read_bytes()).hexdigest()
+    except OSError:
+        return None
 
 
 def _fmt(v):
