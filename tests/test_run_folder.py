@@ -289,3 +289,15 @@ def test_resume_refuses_a_changed_mesh_file(tmp_path):
     f.write_text("mesh v2")
     with pytest.raises(InputError, match="mesh file .* content changed"):
         RunDirectory(tmp_path / "run", scene, resume=True)
+
+
+def test_a_refused_run_leaves_nothing_that_blocks_the_next(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, err = _run(capsys, M2, "--out", str(out), *_sets("solver.memory_limit_gb=1e-6"))
+    _one_line(code, err, "expected peak memory")
+    assert not out.exists()
+    # refused while building (a probe outside the body), after the folder was claimed
+    code, err = _run(capsys, M2, "--out", str(out), *_sets("output.probes.Z=[9, 9, 9]"))
+    _one_line(code, err, "outside the body")
+    code, err = _run(capsys, M2, "--out", str(out), *_sets())
+    assert code == 0, err

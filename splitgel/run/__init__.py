@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import InputError
 
 
@@ -44,6 +46,12 @@ def run_scene(scene: dict, out, resume: bool = False, quiet: bool = False, overw
 
     if resume and overwrite:
         raise InputError("--resume and --overwrite contradict each other: give one")
+    if scene["mesh"]["shape"] != "file":
+        # a mesh too large for the machine is refused before its folder is even created
+        from .setup import check_size
+
+        cells = [float(c) for c in scene["mesh"]["cells"]]
+        check_size(scene, float(np.prod(cells)), float(np.prod([c + 1 for c in cells])))
     progress = Progress(enabled=False if quiet else None)
     physics = scene["scene"]["physics"]
     with RunFolder(out, kind="run", resume=resume, overwrite=overwrite):

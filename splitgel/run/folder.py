@@ -136,7 +136,7 @@ class RunFolder:
 
     def _check_contents(self, path: Path) -> None:
         others = sorted(p.name for p in path.iterdir() if p.name != LOCK)
-        if not others or self.resume:
+        if self.resume or not _holds_results(path, others):
             return
         found = recognised(path)
         if self.overwrite:
@@ -167,6 +167,18 @@ class RunFolder:
 
     def __exit__(self, *exc) -> None:
         self.release()
+
+
+def _holds_results(path: Path, names: list[str]) -> bool:
+    """Anything but the marker and empty folders: a run refused before its first result leaves none."""
+    for name in names:
+        p = path / name
+        if name == MANIFEST:
+            continue
+        if p.is_dir() and not p.is_symlink() and not any(p.iterdir()):
+            continue
+        return True
+    return False
 
 
 def _write_manifest(path: Path, kind: str) -> None:
