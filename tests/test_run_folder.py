@@ -301,3 +301,16 @@ def test_a_refused_run_leaves_nothing_that_blocks_the_next(tmp_path, capsys):
     _one_line(code, err, "outside the body")
     code, err = _run(capsys, M2, "--out", str(out), *_sets())
     assert code == 0, err
+
+
+@pytest.mark.parametrize("point", ["state-written:1", "manifest-written:1"])
+def test_kill_before_the_first_checkpoint_is_complete_then_resume_refuses(tmp_path, point):
+    out = tmp_path / "run"
+    r = _cli(M2, "--out", str(out), *_sets(), env={"SPLITGEL_TEST_KILL_AT": point})
+    assert r.returncode == 137, r.stderr
+    done = _cli("--out", str(out), "--resume")
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert "no checkpoint" in done.stderr
+    # and the folder is recognised as a run, so --overwrite may start it afresh
+    again = _cli(M2, "--out", str(out), "--overwrite", *_sets())
+    assert again.returncode == 0, again.stderr
