@@ -314,3 +314,40 @@ def test_kill_before_the_first_checkpoint_is_complete_then_resume_refuses(tmp_pa
     # and the folder is recognised as a run, so --overwrite may start it afresh
     again = _cli(M2, "--out", str(out), "--overwrite", *_sets())
     assert again.returncode == 0, again.stderr
+
+
+@pytest.mark.parametrize("point", ["fields-written:1", "fields-renamed:1"])
+def test_kill_while_cutting_the_fields_file_then_resume_is_exact(tmp_path, point):
+    import meshio
+
+    sets = _sets("output.xdmf=true")
+    ref = tmp_path / "ref"
+    assert _cli(M2, "--out", str(ref), *sets).returncode == 0
+    out = tmp_path / "run"
+    assert _cli(M2, "--out", str(out), *sets, env={"SPLITGEL_TEST_KILL_AT": "state-written:3"}).returncode == 137
+    r = _cli("--out", str(out), "--resume", env={"SPLITGEL_TEST_KILL_AT": point})
+    assert r.returncode == 137, r.stderr
+    done = _cli("--out", str(out), "--resume")
+    assert done.returncode == 0, done.stderr
+    _same_history(ref, out)
+    frames = []
+    for d in (ref, out):
+        with meshio.xdmf.TimeSeriesReader(str(d / "fields.xdmf")) as reader:
+            reader.read_points_cells()
+            frames.append([reader.read_data(k) for k in range(reader.num_steps)])
+    assert len(frames[0]) == len(frames[1]) > 5
+    for (ta, _, ca), (tb, _, cb) in zip(*frames):
+        assert tb == pytest.approx(ta, rel=1e-12)
+        np.testing.assert_allclose(cb["J"][0], ca["J"][0], rtol=1e-9)
+
+
+def test_resume_refuses_a_fields_file_shorter_than_the_checkpoint(tmp_path, capsys):
+    import h5py
+
+    out = tmp_path / "run"
+    assert _cli(M2, "--out", str(out), *_sets("output.xdmf=true"),
+                env={"SPLITGEL_TEST_KILL_AT": "state-written:3"}).returncode == 137
+    with h5py.File(out / "fields.h5", "a") as f:
+        f.attrs["times"] = []  # the checkpoint was written after its first frame
+    code, err = _run(capsys, "--out", str(out), "--resume")
+    _one_line(code, err, "frames")

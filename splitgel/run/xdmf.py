@@ -45,21 +45,47 @@ class XdmfSeries:
         self.nverts = np.asarray(cells).shape[1]
         self.frames: list[tuple[float, dict]] = []
         if keep_frames is not None and self.h5path.exists():
+            self._keep(keep_frames)
             self._h5 = h5py.File(self.h5path, "a")
-            times = list(self._h5.attrs.get("times", []))
-            for k in range(len(times)):
-                if k >= keep_frames:
-                    del self._h5[f"frame{k}"]
-            for k, t in enumerate(times[:keep_frames]):
+            for k, t in enumerate(self._h5.attrs.get("times", [])):
                 g = self._h5[f"frame{k}"]
-                self.frames.append((t, {name: (g[name].attrs["center"], g[name].shape) for name in g}))
-            self._h5.attrs["times"] = [t for t, _ in self.frames]
+                self.frames.append((float(t), {name: (g[name].attrs["center"], g[name].shape) for name in g}))
         else:
             self._h5 = h5py.File(self.h5path, "w")
             self._h5["points"] = pts
             self._h5["cells"] = np.asarray(cells, dtype=np.int64)
             self._h5.attrs["times"] = []
         self._write_xml()
+
+    def _keep(self, keep: int) -> None:
+        """Cut the series to its first ``keep`` frames by a copy renamed over the file.
+
+        Deleting frames in place could leave a damaged HDF5 file if the process were
+        killed meanwhile; the copy leaves the old file whole until the rename.
+        """
+        from ..errors import InputError
+        from .checkpoint import fsync_dir, kill_point
+
+        tmp = self.h5path.with_name(self.h5path.name + ".tmp")
+        try:
+            with h5py.File(self.h5path, "r") as src, h5py.File(tmp, "w") as dst:
+                times = list(src.attrs.get("times", []))
+                if len(times) < keep:
+                    raise InputError(f"--resume: {self.h5path} has {len(times)} frames, the checkpoint was "
+                                     f"written after {keep}: refusing to continue; rerun with --overwrite")
+                for key in ("points", "cells", *(f"frame{k}" for k in range(keep))):
+                    src.copy(src[key], dst, name=key)
+                dst.attrs["times"] = times[:keep]
+        except (OSError, KeyError) as exc:
+            tmp.unlink(missing_ok=True)
+            raise InputError(f"--resume: {self.h5path} cannot be read ({exc}): refusing to continue; rerun "
+                             "with --overwrite") from None
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        kill_point("fields-written")
+        os.replace(tmp, self.h5path)
+        fsync_dir(self.h5path.parent)
+        kill_point("fields-renamed")
 
     def write(self, t: float, point_data: dict | None = None, cell_data: dict | None = None) -> None:
         """Append one frame; NaN/inf values are refused so they never reach the file."""
