@@ -109,3 +109,31 @@ def test_output_path_that_is_a_file_is_exit_2(tmp_path, capsys, cmd):
     code = main([*cmd, str(f / "sub")])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and str(f) in err, err
+
+
+def test_demo_without_out_replaces_its_own_folder_and_refuses_a_foreign_one(tmp_path, monkeypatch, capsys):
+    import splitgel.timescale as ts
+
+    calls = []
+
+    def fake_compare(out, cells, order, tol, extra, quiet):
+        # the real comparison takes minutes: stand in for it, leaving what it leaves (files in out)
+        assert sorted(p.name for p in out.iterdir()) == [".splitgel.lock", "splitgel-run.json"]
+        (out / "timescale.md").write_text(f"run {len(calls)}")
+        calls.append(out)
+        return {"rows": [], "sentence": "s"}
+
+    monkeypatch.setattr(ts, "_compare", fake_compare)
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo"]) == 0
+    assert main(["demo"]) == 0  # its own earlier folder: replaced
+    assert (tmp_path / "splitgel-demo" / "timescale.md").read_text() == "run 1"
+    assert main(["demo", "--out", "splitgel-demo"]) == 2  # an explicit --out is not cleared unasked
+    assert main(["demo", "--out", "splitgel-demo", "--overwrite"]) == 0
+    capsys.readouterr()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    assert main(["demo", "--out", str(mine), "--overwrite"]) == 2
+    assert "not a splitgel folder" in capsys.readouterr().err
+    assert (mine / "notes.txt").read_text() == "keep"
