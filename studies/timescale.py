@@ -15,7 +15,8 @@ from splitgel.timescale import compare
 
 
 def main(out="runs/timescale", cells=3, order=1):
-    return compare(out, cells=(cells,) * 3, order=order)
+    # the study's own folder: an earlier comparison there is replaced, anything else refused
+    return compare(out, cells=(cells,) * 3, order=order, overwrite=True)
 
 
 if __name__ == "__main__":
