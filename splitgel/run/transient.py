@@ -22,7 +22,7 @@ from .directory import RunDirectory
 from .frames import FieldWriter
 from .interrupt import stop_between_steps
 from .probes import Probes
-from .setup import bath_jump_mu, build_mesh, initial_stretches, probe_points
+from .setup import bath_jump_mu, build_mesh, free_axis, initial_stretches, probe_points
 from .static import build_mechanics
 
 log = logging.getLogger(__name__)
@@ -72,7 +72,7 @@ class TransientRun:
         T_gel = T0 if self.has_heat else T1
         self.T_init = np.full(ncells, float(T_gel))
         if self.has_diff:
-            mu_gel = bath_jump_mu(F0, T_gel, gel)
+            mu_gel = bath_jump_mu(F0, T_gel, gel, free_axis(scene))
             self.mu_init = np.full(ncells, mu_gel)
             self.solvent = SolventAdapter(SolventTransport(mesh, faces, mu_bath, self.mu_init, axisymmetric=axisym,
                                                            solver=sv["transport"], tol=sv["transport_tol"]), J0)
@@ -88,7 +88,8 @@ class TransientRun:
         self.split = OperatorSplit(self.mech, gel, J0, solvent=self.solvent, heat=self.heat,
                                    control=_control(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
                                    T_init=T_gel if self.has_heat else T1,
-                                   mu_scale=max(abs(mu_bath - mu_gel), abs(mu_bath - bath_jump_mu(F0, T1, gel))),
+                                   mu_scale=max(abs(mu_bath - mu_gel),
+                                                abs(mu_bath - bath_jump_mu(F0, T1, gel, free_axis(scene)))),
                                    T_scale=abs(T1 - T0))
         self.time_scale_s = scene["scene"]["length_m"] ** 2 / gel.D
 
@@ -133,14 +134,14 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
         box["last"] = s
         if outcfg["checkpoint_every"] and s.step % outcfg["checkpoint_every"] == 0:
             checkpoint(s)
-        progress.update(f"tbar = {s.t:.4g}  dt = {s.stats.get('dt', 0):.3g}  "
+        progress.update(f"tbar = {s.t:.4g} / {scene['time']['end']:g}  dt = {s.stats.get('dt', 0):.3g}  "
                         f"fs {s.stats.get('fs_iterations', 0)}  newton {s.stats.get('newton_iterations', 0)}")
         if stop.requested:
             return
 
 
-def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
-    rd = RunDirectory(out, scene, resume=resume)
+def run_transient(scene: dict, out, progress, resume: bool = False, source: dict | None = None) -> dict:
+    rd = RunDirectory(out, scene, resume=resume, source=source)
     tr = TransientRun(scene)
     outcfg = scene["output"]
     if resume:
@@ -173,7 +174,7 @@ def run_transient(scene: dict, out, progress, resume: bool = False) -> dict:
         log.info(message)
     except KeyboardInterrupt:
         status = "interrupted"
-        message = (f"interrupted at tbar = {box['last'].t:.6g}; continue with: splitgel run SCENE --out "
+        message = (f"interrupted at tbar = {box['last'].t:.6g}; continue with: splitgel run --out "
                    f"{rd.path} --resume")
     finally:
         last = box["last"]
