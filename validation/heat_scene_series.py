@@ -35,7 +35,7 @@ def run(out: Path, quick: bool = False):
     for n in ([4, 8] if quick else [4, 8, 16]):
         scene = load_scene(root / "studies" / "cube_heat_only.toml",
                            [f"mesh.cells=[{n}, {n}, {n}]", "time.stop_tol=0", "time.end=0.05",
-                            "time.dt_max=0.0005", "time.max_change=0.01", "output.xdmf=false", "output.figures=false"])
+                            "time.dt_max=0.0005", "time.rtol=1e-4", "output.xdmf=false", "output.figures=false"])
         t0 = time.perf_counter()
         run_scene(scene, Path(out) / f"n{n}", quiet=True)
         wall = time.perf_counter() - t0
@@ -43,14 +43,14 @@ def run(out: Path, quick: bool = False):
         J = 2.2007029478994053 ** 3
         phi = 1.0 / J
         alpha = float(ph.conductivity(phi, 293.0) / ph.volumetric_heat_capacity(phi) / scene["material"]["D"])
-        x = 0.5 / n / 2  # centroid of the cell at the centre D, in units of the half-width 0.5
-        s = np.array([slab_series(np.array([x / 0.5]), t / 0.25, alpha)[0] ** 3 for t in h["tbar"]])
+        # D.T is the point value at the centre (0, 0, 0) (run/probes.py), so the series is taken there
+        s = np.array([slab_series(np.zeros(1), t / 0.25, alpha)[0] ** 3 for t in h["tbar"]])
         theta = (h["D.T"] - 283.0) / 20.0
         err = float(np.max(np.abs(theta[1:] - s[1:])))
-        rows.append({"series": "centre cell", "cells": n, "error": err, "wall_time_s": wall,
+        rows.append({"series": "centre D", "cells": n, "error": err, "wall_time_s": wall,
                      "steps": len(h["tbar"]) - 1})
     finest = rows[-1]["error"]
     return Report(NAME, rows, passed=finest < 0.02,
-                  summary=(f"max |theta_FV - theta_series| at the centre cell over tbar in (0, 0.05]: "
+                  summary=(f"max |theta_FV - theta_series| at the centre D over tbar in (0, 0.05]: "
                            f"{finest:.3g} on {rows[-1]['cells']}^3 cells (series with k_m at 293 K; the "
                            "residual includes the k_s(T) variation the series leaves out)."))

@@ -19,14 +19,17 @@ Local error (Milne's device).  The predictor is the polynomial through the last
 ``p + 1`` accepted values (``p`` = the scheme's order), evaluated at ``t_{n+1}``; the
 corrector is the converged step.  For smooth solutions
 
-* implicit Euler, linear predictor:  ``LTE = -(h / h1) (y_c - y_p)``;
+* implicit Euler, linear predictor: ``LTE = h / (2h + h1) (y_c - y_p)`` (1/3 at
+  constant step; the local error is ``+h^2 y''/2``, the predictor's ``-h (h + h1) y''/2``);
 * BDF2, quadratic predictor through ``t_n, t_{n-1}, t_{n-2}``:
-  ``LTE = -(h/alpha_0) / (h + h1 + h2 - h/alpha_0) (y_c - y_p)`` (2/7 at constant step).
+  ``LTE = (h/alpha_0) / (h + h1 + h2 + h/alpha_0) (y_c - y_p)`` (2/11 at constant step;
+  the local error is ``+h^2 (h + h1) y'''/(6 alpha_0)``, the predictor's
+  ``-h (h + h1) (h + h1 + h2) y'''/6``).
 
 While fewer values are known (the steps right after the bath jump) the predictor has
 the order the history allows, and the estimate is the (larger) predictor difference
 itself: conservative.  The error norm is a root mean square over cells of
-``LTE / (atol + rtol * scale)`` with ``scale`` the cell's distance from the bath value
+``LTE / (atol + rtol * scale)`` with ``scale`` the field's distance from its bath value
 (see :func:`error_norm`); a step is accepted when the norm is at most 1.
 """
 
@@ -108,9 +111,9 @@ def lte_factor(scheme: str, steps: list[float], dt_eff: float) -> float:
     h = steps[0]
     if scheme == "bdf2" and len(steps) >= 3:
         span = h + steps[1] + steps[2]
-        return dt_eff / (span - dt_eff)
+        return dt_eff / (span + dt_eff)
     if scheme == "euler" and len(steps) >= 2:
-        return h / steps[1]
+        return h / (2 * h + steps[1])
     # a predictor of lower order than the scheme: its own error dominates the difference
     return 1.0
 
@@ -119,16 +122,20 @@ def error_norm(lte: np.ndarray, y_old: np.ndarray, y_new: np.ndarray, y_bath: fl
                rtol: float, atol: float) -> float:
     """Root mean square over cells of ``lte / (atol + rtol * scale)``.
 
-    ``scale`` is the cell's distance from the bath value, ``max(|y^n - y_b|, |y^{n+1} -
-    y_b|)``: the part of the change still to come.  An error of ``rtol`` relative to that
-    distance delays the approach by about ``rtol`` times its time constant, the same for
-    t50 as for t99.  A field whose jump is zero (mu when only T jumps) is measured on
-    its own excursion from the bath value; ``atol`` (kT for mu, K for T) is the floor
-    below which differences no longer matter.
+    ``scale`` is the field's distance from its bath value, the root mean square over
+    cells of ``y - y_b`` (the larger of the step's two ends): the part of the change still
+    to come, of the body as a whole.  An error of ``rtol`` relative to it delays the
+    approach by about ``rtol`` times its time constant, the same for t50 as for t99.
+    Measuring each cell against its own distance instead would make the cells next to
+    the bath, equilibrated early, set the step for the whole run.  A field whose jump is
+    zero (mu when only T jumps) is measured on its own excursion from the bath value;
+    ``atol`` (kT for mu, K for T) is the floor below which differences no longer matter.
     """
-    scale = np.maximum(np.abs(y_old - y_bath), np.abs(y_new - y_bath))
+    if lte.size == 0:
+        return 0.0
+    scale = max(float(np.sqrt(np.mean((y_old - y_bath) ** 2))), float(np.sqrt(np.mean((y_new - y_bath) ** 2))))
     w = np.abs(lte) / (atol + rtol * scale)
-    return float(np.sqrt(np.mean(w * w))) if w.size else 0.0
+    return float(np.sqrt(np.mean(w * w)))
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,7 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "dt_min": (1e-12, "smallest step before the run stops with a diagnosis"),
         "scheme": ("bdf2", '"bdf2" (variable-step BDF2: second order, L-stable; the first step implicit '
                            'Euler) or "euler" (implicit Euler, first order; for comparison)'),
-        "rtol": (1e-4, "local error per step relative to each cell's distance from its bath value (mu, T); "
+        "rtol": (3e-4, "local error per step relative to the field's (mu, T) RMS distance from its bath value; "
                        "0 = no error control (steps sized by max_change alone). See docs/accuracy.md"),
         "atol": (0.0, "absolute error floor for mu (kT); 0 = 1e-2 x rtol x the jump of mu"),
         "atol_T": (0.0, "absolute error floor for T (K); 0 = 1e-2 x rtol x the jump of T"),
