@@ -173,7 +173,7 @@ class GelMechanics:
         return np.array(modes).T
 
     def _fields(self, mu, T):
-        """mu, T and T/T_ref broadcastable to (nel, nqp)."""
+        """mu, T and T/T_ref broadcastable to (nel, nqp) (scalars, per element or per quadrature point)."""
         out = []
         for name, v in (("mu", mu), ("T", T)):
             v = np.asarray(v, dtype=float)
@@ -181,8 +181,13 @@ class GelMechanics:
                 if v.shape[0] != self.nel:
                     raise InputError(f"{name} array must have shape ({self.nel},), got {v.shape}")
                 v = v[:, None]
+            elif v.ndim == 2:
+                # values at the quadrature points (a field reconstructed from cell values)
+                if v.shape != (self.nel, self.nqp):
+                    raise InputError(f"{name} array must have shape ({self.nel},) or ({self.nel}, {self.nqp}), "
+                                     f"got {v.shape}")
             elif v.ndim != 0:
-                raise InputError(f"{name} must be a scalar or a per-element array")
+                raise InputError(f"{name} must be a scalar, a per-element or a per-quadrature-point array")
             out.append(v)
         mu, T = out
         if self.T_ref is None:

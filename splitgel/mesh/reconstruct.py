@@ -1,9 +1,9 @@
-"""Point values of a cell-centred field: a least-squares linear reconstruction.
+"""Values of a cell-centred field away from the centroids: a least-squares linear reconstruction.
 
 A finite-volume field is one value per cell, a second-order approximation of the field
-at the cell's centroid.  Its value at a point ``x`` is ``v_c + g_c . (x - x_c)`` with the
-gradient ``g_c`` fitted by weighted least squares (weights ``1/|d|^2``) to the
-neighbours across the cell's facets:
+at the cell's centroid.  Its value at a point ``x`` of cell ``c`` is
+``v_c + g_c . (x - x_c)`` with the gradient ``g_c`` fitted by weighted least squares
+(weights ``1/|d|^2``) to the neighbours across the cell's facets:
 
 * an interior facet: the neighbour cell, ``(x_n - x_c, v_n - v_c)``;
 * a facet on a fixed-value boundary (the bath): its centroid and the boundary value,
@@ -11,20 +11,128 @@ neighbours across the cell's facets:
 * any other boundary facet (closed, no flux): the cell mirrored through the facet,
   ``(2 (x_f - x_c), 0)``, i.e. zero normal gradient.
 
-The fit is exact for linear fields away from closed boundaries.  A point on an element
-boundary gets the mean over the cells whose closure holds it, and a point on a
-fixed-value facet the boundary value itself.  The linear part is precomputed once as
-``P @ v + c * v_b``; the result is then limited to the range of the values it was fitted
-to (the cells, their neighbours and the boundary value where a bath facet is among
-them), so a point value never overshoots: extrapolating to a symmetry corner would
-otherwise put a cooling gel's centre above its initial temperature.
+The fit is exact for linear fields away from closed boundaries, and linear in the cell
+values and the boundary value (:func:`gradient_operator`).  The value is then limited
+to the range of the values it was fitted to (the cell, its neighbours, and the
+boundary value where the cell touches the bath): a point value never overshoots, and
+extrapolating to a symmetry corner cannot put a cooling gel's centre above its initial
+temperature.
+
+Two uses: point values at probes (:class:`PointReconstruction`, where a point on a
+bath facet gets the bath value itself and a point on an element boundary the mean over
+the cells holding it), and values at the mechanics' quadrature points
+(:class:`QuadratureReconstruction`, which keeps each cell's quadrature mean equal to
+its cell value), so that a gel element beside the bath sees the bath's chemical
+potential at its face rather than its own lagging mean.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from .locate import elements_holding
+
+
+def gradient_operator(mesh, xc, fixed):
+    """The least-squares cell gradients as linear maps of the cell values and the boundary value.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+    xc : ndarray (dim, ncells)
+        Cell centres.
+    fixed : ndarray (nfacets,) of bool
+        Facets held at the boundary value.
+
+    Returns
+    -------
+    G : list of scipy.sparse.csr_matrix (ncells, ncells)
+        ``g[k] = G[k] @ v + gb[k] * v_b``.
+    gb : ndarray (dim, ncells)
+    touches : ndarray (ncells,) of bool
+        Cells with a fixed-value facet (their range includes the boundary value).
+    """
+    dim, ncells = xc.shape
+    xf = mesh.p[:, mesh.facets].mean(axis=1)
+    t2f = mesh.t2f  # (nf, ncells)
+    a, b = mesh.f2t[0, t2f], mesh.f2t[1, t2f]
+    cells = np.broadcast_to(np.arange(ncells), t2f.shape)
+    other = np.where(a == cells, b, a)  # -1 on the boundary
+    interior = other >= 0
+    bath = ~interior & fixed[t2f]
+    d = np.where(interior[None], xc[:, np.maximum(other, 0)], xf[:, t2f]) - xc[:, None, :]
+    d = np.where((~interior & ~bath)[None], 2.0 * d, d)  # mirror through closed facets
+    w = 1.0 / np.sum(d * d, axis=0)  # (nf, ncells)
+    A = np.einsum("fc,ifc,jfc->cij", w, d, d)
+    k = np.einsum("cij,jfc->ifc", np.linalg.inv(A), d * w[None])  # weight of each facet's difference
+    G, gb = [], np.zeros((dim, ncells))
+    for i in range(dim):
+        rows, cols, vals = [], [], []
+        live = interior | bath
+        rows.append(cells[live])
+        cols.append(cells[live])
+        vals.append(-k[i][live])
+        rows.append(cells[interior])
+        cols.append(other[interior])
+        vals.append(k[i][interior])
+        G.append(sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                               shape=(ncells, ncells)))
+        gb[i] = np.sum(np.where(bath, k[i], 0.0), axis=0)
+    return G, gb, bath.any(axis=0)
+
+
+def _neighbour_range(mesh, v, v_b, touches):
+    """Per cell: min and max over the cell, its facet neighbours and (where it touches the bath) v_b."""
+    t2f = mesh.t2f
+    cells = np.broadcast_to(np.arange(v.size), t2f.shape)
+    a, b = mesh.f2t[0, t2f], mesh.f2t[1, t2f]
+    other = np.where(a == cells, b, a)
+    nb = np.where(other >= 0, v[np.maximum(other, 0)], v[None, :])
+    lo, hi = np.minimum(v, nb.min(axis=0)), np.maximum(v, nb.max(axis=0))
+    lo = np.where(touches, np.minimum(lo, v_b), lo)
+    hi = np.where(touches, np.maximum(hi, v_b), hi)
+    return lo, hi
+
+
+def _limit(v, delta, lo, hi):
+    """Barth-Jespersen factor per cell: ``v + phi delta`` stays in ``[lo, hi]`` (delta (ncells, npts))."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(delta > 0, (hi - v)[:, None] / delta, np.inf)
+        down = np.where(delta < 0, (lo - v)[:, None] / delta, np.inf)
+    return np.clip(np.minimum(up, down).min(axis=1), 0.0, 1.0)
+
+
+class QuadratureReconstruction:
+    """Cell values at the mechanics' quadrature points, limited, with each cell's mean kept.
+
+    Parameters
+    ----------
+    mesh : skfem.Mesh
+    xq : ndarray (dim, ncells, nqp)
+        Quadrature points (mesh coordinates).
+    dx : ndarray (ncells, nqp)
+        Integration weights (r-weighted on r-z meshes): the cell centre is their
+        weighted mean, so the quadrature mean of the reconstruction is the cell value.
+    fixed_facets : array_like of int
+        Bath facets.
+    """
+
+    def __init__(self, mesh, xq, dx, fixed_facets=()):
+        self.mesh = mesh
+        fixed = np.zeros(mesh.facets.shape[1], bool)
+        fixed[np.asarray(fixed_facets, dtype=np.int64)] = True
+        xc = np.einsum("icq,cq->ic", xq, dx) / dx.sum(axis=1)
+        self.G, self.gb, self.touches = gradient_operator(mesh, xc, fixed)
+        self.offset = xq - xc[:, :, None]
+
+    def values(self, v, v_b=0.0) -> np.ndarray:
+        """The field at the quadrature points, shape (ncells, nqp)."""
+        v = np.asarray(v, float)
+        g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
+        delta = np.einsum("icq,ic->cq", self.offset, g)
+        lo, hi = _neighbour_range(self.mesh, v, float(v_b), self.touches)
+        return v[:, None] + _limit(v, delta, lo, hi)[:, None] * delta
 
 
 class PointReconstruction:
@@ -40,46 +148,38 @@ class PointReconstruction:
 
     def __init__(self, mesh, points, fixed_facets=()):
         pts = np.asarray(points, dtype=float).reshape(-1, mesh.p.shape[0])
-        ncells = mesh.t.shape[1]
         fixed = np.zeros(mesh.facets.shape[1], bool)
         fixed[np.asarray(fixed_facets, dtype=np.int64)] = True
+        self.mesh = mesh
         xc = mesh.p[:, mesh.t].mean(axis=1)
-        xf = mesh.p[:, mesh.facets].mean(axis=1)
-        self.P = np.zeros((len(pts), ncells))
-        self.c = np.zeros(len(pts))
-        #: per point: the cells whose values bound it, and whether the boundary value does
-        self.stencil: list[np.ndarray] = []
-        self.bounded_by_bath = np.zeros(len(pts), bool)
+        self.G, self.gb, self.touches = gradient_operator(mesh, xc, fixed)
         size = float(np.ptp(mesh.p, axis=1).max())
-        for i, x in enumerate(pts):
+        #: per point: (cells holding it, their offsets x - x_c) or None on a bath facet
+        self.holders: list = []
+        for x in pts:
             held = [e for e, _ in elements_holding(mesh, x)]
             if not held:
                 raise ValueError(f"point {x.tolist()} lies in no cell")
-            on_fixed = [f for e in held for f in mesh.t2f[:, e]
-                        if fixed[f] and _on_facet(mesh, f, x, 1e-9 * size)]
-            if on_fixed:
-                self.c[i] = 1.0
-                self.stencil.append(np.zeros(0, dtype=np.int64))
-                self.bounded_by_bath[i] = True
-                continue
-            for e in held:
-                row, cb = _cell_row(mesh, e, x, xc, xf, fixed, ncells)
-                self.P[i] += row / len(held)
-                self.c[i] += cb / len(held)
-            self.stencil.append(np.flatnonzero(self.P[i]))
-            self.bounded_by_bath[i] = self.c[i] != 0.0 or any(fixed[f] for e in held for f in mesh.t2f[:, e])
+            if any(fixed[f] and _on_facet(mesh, f, x, 1e-9 * size) for e in held for f in mesh.t2f[:, e]):
+                self.holders.append(None)
+            else:
+                held = np.array(held)
+                self.holders.append((held, x[:, None] - xc[:, held]))
 
     def values(self, v, v_b=0.0) -> np.ndarray:
         """Point values of the cell field ``v`` (ncells,) with boundary value ``v_b``."""
         v = np.asarray(v, float)
-        out = self.P @ v + self.c * float(v_b)
-        for i, cells in enumerate(self.stencil):
-            if cells.size == 0:
+        g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
+        lo, hi = _neighbour_range(self.mesh, v, float(v_b), self.touches)
+        out = np.empty(len(self.holders))
+        for i, h in enumerate(self.holders):
+            if h is None:
+                out[i] = v_b
                 continue
-            lo, hi = float(v[cells].min()), float(v[cells].max())
-            if self.bounded_by_bath[i]:
-                lo, hi = min(lo, float(v_b)), max(hi, float(v_b))
-            out[i] = min(max(out[i], lo), hi)
+            cells, off = h
+            delta = np.einsum("ic,ic->c", off, g[:, cells])
+            vals = v[cells] + _limit(v[cells], delta[:, None], lo[cells], hi[cells]) * delta
+            out[i] = float(np.mean(vals))
         return out
 
 
@@ -89,44 +189,10 @@ def _on_facet(mesh, f, x, tol) -> bool:
     lo, hi = verts.min(axis=1) - tol, verts.max(axis=1) + tol
     if np.any(x < lo) or np.any(x > hi):
         return False
-    dim = mesh.p.shape[0]
-    if dim == 2:
+    if mesh.p.shape[0] == 2:
         t = verts[:, 1] - verts[:, 0]
         n = np.array([-t[1], t[0]])
     else:
         n = np.cross(verts[:, 1] - verts[:, 0], verts[:, -1] - verts[:, 0])
     n = n / np.linalg.norm(n)
     return abs(float(n @ (x - verts[:, 0]))) <= tol
-
-
-def _cell_row(mesh, e, x, xc, xf, fixed, ncells):
-    """Coefficients (on the cell values, on the boundary value) of ``v_e + g_e . (x - x_e)``."""
-    dim = mesh.p.shape[0]
-    d_list, coef_list, cb_list = [], [], []
-    for f in mesh.t2f[:, e]:
-        a, b = mesh.f2t[:, f]
-        other = b if a == e else a
-        coef = np.zeros(ncells)
-        if other >= 0:
-            d = xc[:, other] - xc[:, e]
-            coef[other], coef[e], cb = 1.0, -1.0, 0.0
-        elif fixed[f]:
-            d = xf[:, f] - xc[:, e]
-            coef[e], cb = -1.0, 1.0
-        else:
-            d = 2.0 * (xf[:, f] - xc[:, e])
-            cb = 0.0
-        d_list.append(d)
-        coef_list.append(coef)
-        cb_list.append(cb)
-    D = np.array(d_list)  # (nf, dim)
-    w = 1.0 / np.sum(D * D, axis=1)
-    A = (D * w[:, None]).T @ D  # (dim, dim)
-    # g = A^-1 sum_f w_f d_f dv_f; value = v_e + (x - x_e) . g
-    s = np.linalg.solve(A, x - xc[:, e])  # A symmetric
-    k = w * (D @ s)  # weight of each facet's difference
-    row = np.zeros(ncells)
-    row[e] = 1.0
-    row += k @ np.array(coef_list)
-    cb = float(k @ np.array(cb_list))
-    return row, cb

@@ -21,6 +21,7 @@ from ..scene import gel_of
 from .directory import RunDirectory
 from .frames import FieldWriter
 from .interrupt import stop_between_steps
+from .fields import FieldTransfer
 from .probes import Probes
 from .setup import bath_jump_mu, build_mesh, free_axis, initial_stretches, probe_points
 from .static import build_mechanics
@@ -68,6 +69,8 @@ class TransientRun:
         self.probes = Probes(self.points, mesh, self.mech if self.has_mech else None, faces,
                              scene["scene"]["kind"], J0)
         self.mu_bath, self.T_bath = float(mu_bath), float(T1)
+        if self.has_mech and sv["field_transfer"] == "linear":
+            self.mech = FieldTransfer(self.mech, faces, mu_bath, T1)
         # the gel's own temperature right after t = 0: the bath's if heat is instantaneous
         T_gel = T0 if self.has_heat else T1
         self.T_init = np.full(ncells, float(T_gel))
@@ -95,9 +98,16 @@ class TransientRun:
 
     def initial_state(self) -> CoupledState:
         u0 = None if self.has_mech else np.zeros(1)
-        return self.split.initial_state(u0, self.mu_init, self.T_init)
+        state = self.split.initial_state(u0, self.mu_init, self.T_init)
+        self._bath_acts()
+        return state
+
+    def _bath_acts(self):
+        if isinstance(self.mech, FieldTransfer):
+            self.mech.bath_acts = True
 
     def state_from_checkpoint(self, arrays: dict, meta: dict) -> CoupledState:
+        self._bath_acts()
         u, mu, T = arrays["u"], arrays["mu"], arrays["T"]
         fields = self.mech.cell_fields(u if self.has_mech else None, mu, T)
         return CoupledState.restore(arrays, meta, fields)

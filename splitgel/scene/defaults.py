@@ -86,6 +86,9 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "transport": ("pcg", 'transport solver: "lu" (a fresh SuperLU each solve) or "pcg"/"gmres" (Krylov: '
                              'GMRES preconditioned by a kept LU on the fast path, whose matrix is nonsymmetric)'),
         "transport_tol": (1e-10, "FiPy solver tolerance"),
+        "field_transfer": ("linear", 'how the cells\' mu and T reach the mechanics\' quadrature points: "linear" '
+                                     '(limited least-squares reconstruction with the bath value on bath faces, '
+                                     'cell means kept) or "constant" (the cell value)'),
         "memory_limit_gb": (0.0, "refuse a mesh whose expected peak memory exceeds this (GB); 0: the smaller of "
                                  "total memory and the process's address-space limit"),
     },

@@ -196,6 +196,9 @@ def _check_values(doc: dict) -> None:
     _positive(doc, "time", "rtol", strict=False)
     _positive(doc, "time", "atol", strict=False)
     _positive(doc, "time", "atol_T", strict=False)
+    if doc["solver"]["field_transfer"] not in ("linear", "constant"):
+        raise InputError(f"solver.field_transfer must be \"linear\" or \"constant\", got "
+                         f"{doc['solver']['field_transfer']!r}")
     if time["scheme"] not in SCHEMES:
         raise InputError(f"time.scheme must be one of {', '.join(SCHEMES)}, got {time['scheme']!r}")
     if time["growth"] < 1.0:

@@ -1,0 +1,59 @@
+"""How the transport's cell values reach the mechanics' quadrature points.
+
+The finite volumes give one mu (and T) per cell; the gel's stress needs them at the
+quadrature points.  ``solver.field_transfer = "constant"`` takes the cell value
+everywhere in the element (first order at the bath: an element beside the bath sees its
+own mean, which lags the bath value until the whole cell has equilibrated, so surface
+stretches reach their final values about h^2/D late).  ``"linear"`` (the default) takes
+the limited least-squares reconstruction of :mod:`splitgel.mesh.reconstruct`, with the
+bath value on bath faces, and keeps each element's quadrature mean equal to its cell
+value, so the solvent balance and its capacity are unchanged.
+
+:class:`FieldTransfer` wraps a mechanics object as the coupling's MechanicsPort; all
+else is passed through.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mesh.reconstruct import QuadratureReconstruction
+
+
+class FieldTransfer:
+    """A mechanics whose ``solve`` and ``cell_fields`` take cell values of mu and T.
+
+    Parameters
+    ----------
+    mech : GelMechanics
+    bath_faces : list of str
+    mu_bath, T_bath : float
+        The boundary values on the bath faces.
+    """
+
+    def __init__(self, mech, bath_faces, mu_bath, T_bath):
+        self.mech = mech
+        mesh = mech.mesh
+        facets = [np.asarray(mesh.boundaries[b]) for b in bath_faces if b in (mesh.boundaries or {})]
+        fixed = np.concatenate(facets) if facets else np.zeros(0, dtype=np.int64)
+        xq = mech.sbasis.global_coordinates().value  # (dim, nel, nqp)
+        self.recon = QuadratureReconstruction(mesh, xq, mech.sbasis.dx, fixed)
+        self.mu_bath, self.T_bath = float(mu_bath), float(T_bath)
+        #: the bath acts from t = 0+ on: the t = 0 state is the mesh state, solved with
+        #: cell values (the runner switches this on once that state is made)
+        self.bath_acts = False
+
+    def _at_points(self, v, v_b):
+        v = np.asarray(v, float)
+        if not self.bath_acts or v.ndim == 0 or (np.ptp(v) == 0.0 and v[0] == v_b):
+            return v  # nothing to reconstruct
+        return self.recon.values(v, v_b)
+
+    def solve(self, mu, T, u0):
+        return self.mech.solve(self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath), u0)
+
+    def cell_fields(self, u, mu, T):
+        return self.mech.cell_fields(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
+
+    def __getattr__(self, name):
+        return getattr(self.mech, name)
