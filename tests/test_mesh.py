@@ -84,9 +84,14 @@ def test_bad_input():
 def test_load_round_trip_with_physical_groups(tmp_path):
     import meshio
 
+    from skfem.io.meshio import to_meshio
+
     m = box([1, 1, 1], 2)
     top = m.facets[:, m.boundaries["zmax"]].T
-    mm = meshio.Mesh(m.p.T, [("hexahedron", m.t.T), ("quad", top)],
+    # the file holds hexahedra in meshio's (VTK) vertex order, as every writer does
+    hexes = to_meshio(m).cells_dict["hexahedron"]
+    assert not np.array_equal(hexes, m.t.T)
+    mm = meshio.Mesh(m.p.T, [("hexahedron", hexes), ("quad", top)],
                      cell_data={"gmsh:physical": [np.ones(m.t.shape[1], int), np.full(len(top), 2)],
                                 "gmsh:geometrical": [np.ones(m.t.shape[1], int), np.full(len(top), 2)]},
                      field_data={"gel": np.array([1, 3]), "top": np.array([2, 2])})
@@ -94,6 +99,7 @@ def test_load_round_trip_with_physical_groups(tmp_path):
     mm.write(path, file_format="gmsh22", binary=False)
     loaded = load(path, boundaries={"bottom": lambda x: np.isclose(x[2], 0.0)})
     assert loaded.t.shape == m.t.shape
+    assert np.array_equal(loaded.t, m.t)  # back in scikit-fem's order
     assert set(loaded.boundaries["top"].tolist()) == set(m.boundaries["zmax"].tolist())
     assert len(loaded.boundaries["bottom"]) == 4
 
