@@ -19,7 +19,11 @@ def build_mesh(scene: dict):
     m, kind = scene["mesh"], scene["scene"]["kind"]
     elem = m["element"]
     if m["shape"] == "file":
-        mesh = meshes.load(m["file"])
+        mesh = meshes.load(m["file"], boundaries=boundary_tests(m["boundaries"]))
+        want = {"hex": "MeshHex1", "tet": "MeshTet1", "quad": "MeshQuad1", "tri": "MeshTri1"}[elem]
+        if type(mesh).__name__ != want:
+            # the scene's checks (transport needs quads/hexes) read mesh.element: it must be the file's
+            raise InputError(f"mesh.element = {elem!r} but {m['file']} holds {type(mesh).__name__} cells")
     elif m["shape"] == "box":
         mesh = meshes.box(m["size"], m["cells"], kind=elem)
     elif m["shape"] == "layer":
@@ -41,6 +45,25 @@ def build_mesh(scene: dict):
             known = ", ".join(sorted(mesh.boundaries or {}))
             raise InputError(f"boundary {name!r} is not on the mesh (it has: {known})")
     return mesh
+
+
+def boundary_tests(specs: dict) -> dict:
+    """``mesh.boundaries`` specs -> name: callable(x) -> bool on facet midpoints.
+
+    A plane ``{axis, at}`` takes facets within ``1e-9`` (times the size of the numbers)
+    of it; a ``{center, radius}`` takes facets whose midpoints are within the radius,
+    so the chords of a curved hole, which lie inside its circle, all count.
+    """
+    out = {}
+    for name, spec in (specs or {}).items():
+        if "axis" in spec:
+            k, at = int(spec["axis"]), float(spec["at"])
+            out[name] = (lambda k, at: lambda x: np.abs(x[k] - at) <= 1e-9 * max(1.0, abs(at)))(k, at)
+        else:
+            c, r = np.asarray(spec["center"], float), float(spec["radius"])
+            out[name] = (lambda c, r: lambda x: np.linalg.norm(x[:len(c)] - c.reshape(-1, *([1] * (x.ndim - 1))),
+                                                               axis=0) <= r * (1 + 1e-9))(c, r)
+    return out
 
 
 def initial_stretches(scene: dict, gel: Gel) -> tuple[float, float, float]:

@@ -45,6 +45,10 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "order": (1, "polynomial order of the displacement (1 or 2)"),
         "file": ("", "mesh file read with meshio (shape = \"file\")"),
         "distort": (0.0, "random interior node perturbation, as a fraction of the cell size"),
+        "boundaries": ({}, 'shape = "file": extra named boundaries for files without physical groups (VTK): '
+                           'NAME = {axis = k, at = x} (boundary facets on the plane x_k = x) or '
+                           'NAME = {center = [x, y(, z)], radius = r} (boundary facets whose midpoints lie '
+                           'within r of the centre in its first 2 or 3 coordinates: a hole about z, a sphere)'),
     },
     "bc": {},
     "load": {
@@ -91,7 +95,7 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
 }
 
 #: tables whose keys are user names, not schema keys
-FREE_TABLES = {("bc",), ("output", "probes")}
+FREE_TABLES = {("bc",), ("output", "probes"), ("mesh", "boundaries")}
 
 PHYSICS = ("mechanics", "diffusion", "heat")
 KINDS = ("3d", "plane_strain", "axisymmetric")

@@ -177,6 +177,8 @@ def _check_values(doc: dict) -> None:
             raise InputError(f"mesh.cells must be {dim} positive integers, got {mesh['cells']!r}")
     elif not mesh["file"]:
         raise InputError('mesh.shape = "file" needs mesh.file')
+    for name, spec in mesh["boundaries"].items():
+        _check_boundary(name, spec, mesh["shape"])
     want_elem = ("hex", "tet") if dim == 3 else ("quad", "tri")
     if mesh["element"] not in want_elem:
         raise InputError(f"mesh.element = {mesh['element']!r} does not fit a {sc['kind']} scene (use {want_elem})")
@@ -242,6 +244,21 @@ def _check_bath_has_equilibrium(doc):
 
 
 BC_WORDS = ("fixed", "symmetry", "roller", "free")
+
+
+def _check_boundary(name, spec, shape):
+    where = f"mesh.boundaries.{name}"
+    if shape != "file":
+        raise InputError(f'{where}: extra boundaries are for mesh.shape = "file" (built shapes name their own)')
+    if isinstance(spec, dict) and set(spec) == {"axis", "at"} and spec["axis"] in (0, 1, 2) \
+            and _is_number(spec["at"]):
+        return
+    if isinstance(spec, dict) and set(spec) == {"center", "radius"} and isinstance(spec["center"], list) \
+            and len(spec["center"]) in (2, 3) and all(_is_number(x) for x in spec["center"]) \
+            and _is_number(spec["radius"]) and spec["radius"] > 0:
+        return
+    raise InputError(f"{where} must be {{axis = 0|1|2, at = x}} or {{center = [x, y(, z)], radius = r > 0}}, "
+                     f"got {spec!r}")
 
 
 def _check_bc(name, bc):
