@@ -240,3 +240,32 @@ def test_scene_element_must_match_the_file(files, tmp_path, capsys):
                    "[load]\nT = [300.0]\n")
     assert main(["run", str(scene), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     assert "MeshTet1" in capsys.readouterr().err
+
+
+def test_example_script_makes_the_shipped_holey_cell(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("ex", root / "docs" / "examples" / "gmsh_holey_cell.py")
+    ex = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ex)
+    counts = ex.holey_cell(tmp_path / "cell.msh")
+    made, shipped = load(tmp_path / "cell.msh"), load(root / "studies" / "holey_cell.msh")
+    assert {k: len(v) for k, v in shipped.boundaries.items()} == counts
+    assert np.array_equal(made.t, shipped.t) and np.allclose(made.p, shipped.p)
+
+
+def test_shipped_holey_cell_scene_runs_method1(tmp_path):
+    from pathlib import Path
+
+    scene = Path(__file__).resolve().parents[1] / "studies" / "holey_cell.toml"
+    assert main(["run", str(scene), "--out", str(tmp_path), "--quiet", "--set", "time.end=3e-4",
+                 "--set", "output.xdmf=false", "--set", "output.figures=false"]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "ok" and s["steps"] >= 5
+    # early (inflow still small, the ledger is relative to it): 1.0e-7 measured
+    assert s["mass_error"] <= 1e-6
+    # the bath reaches the rim of the holes first
+    p = s["probes"]
+    assert p["hole_x"]["stretch"] > p["centre"]["stretch"] and s["final"]["volume_ratio"] > 1.0

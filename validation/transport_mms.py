@@ -32,11 +32,54 @@ def box(n, dim):
     return m.with_boundaries(bnd)
 
 
-def mms_error(n, dim, tensor, solver="lu"):
-    """L2 (volume-weighted, cell-centre) error of the manufactured solution; and the info."""
+def skewed(level, dim, h=0.2):
+    """Unit square/cube of unstructured Gmsh quads (3-D: extruded to hexes), refined ``level`` times.
+
+    Recombined Delaunay quads of size ``h`` are not orthogonal (about 25 degrees at most
+    between a face's normal and its cell-centre line), unlike :func:`box`.  Each uniform
+    refinement splits every cell in 2^dim, which keeps those angles: the family tests
+    consistency on skewed cells, not only on meshes that become orthogonal as they are
+    refined.  The whole boundary is "all".  Needs the gmsh wheel.
+    """
+    import tempfile
+
+    import gmsh
+
+    from splitgel.mesh import load
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = f"{tmp}/skewed.msh"
+        gmsh.initialize()
+        try:
+            gmsh.option.setNumber("General.Terminal", 0)
+            gmsh.model.add("skewed")
+            occ = gmsh.model.occ
+            s = occ.addRectangle(0, 0, 0, 1, 1)
+            if dim == 3:
+                occ.extrude([(2, s)], 0, 0, 1, numElements=[max(1, round(1 / h))], recombine=True)
+            occ.synchronize()
+            gmsh.option.setNumber("Mesh.RecombineAll", 1)
+            gmsh.option.setNumber("Mesh.MeshSizeMax", h)
+            gmsh.model.addPhysicalGroup(dim, [e for _, e in gmsh.model.getEntities(dim)], name="body")
+            gmsh.model.mesh.generate(dim)
+            for _ in range(level):
+                gmsh.model.mesh.refine()
+            gmsh.write(path)
+        finally:
+            gmsh.finalize()
+        m = load(path)
+    return m.with_boundaries({"all": m.boundary_facets()})
+
+
+def mms_error(n, dim, tensor, solver="lu", mesh=None):
+    """L2 (volume-weighted, cell-centre) error of the manufactured solution; and the info.
+
+    ``mesh`` (any unit square/cube quad/hex mesh whose boundaries cover its boundary)
+    replaces the n^dim :func:`box`.
+    """
     from splitgel.transport import SolventTransport
 
-    m = box(n, dim)
+    m = box(n, dim) if mesh is None else mesh
     st = SolventTransport(m, list(m.boundaries), 0.0, 0.0, solver=solver)
     x = np.asarray(st.view.fv.cellCenters)
     K = K0[:dim, :dim] if tensor else np.eye(dim)
