@@ -71,16 +71,17 @@ def skewed(level, dim, h=0.2):
     return m.with_boundaries({"all": m.boundary_facets()})
 
 
-def mms_error(n, dim, tensor, solver="lu", mesh=None):
+def mms_error(n, dim, tensor, solver="lu", mesh=None, nonorthogonal=False):
     """L2 (volume-weighted, cell-centre) error of the manufactured solution; and the info.
 
     ``mesh`` (any unit square/cube quad/hex mesh whose boundaries cover its boundary)
-    replaces the n^dim :func:`box`.
+    replaces the n^dim :func:`box`; ``nonorthogonal`` switches the transport's
+    non-orthogonal correction on.
     """
     from splitgel.transport import SolventTransport
 
     m = box(n, dim) if mesh is None else mesh
-    st = SolventTransport(m, list(m.boundaries), 0.0, 0.0, solver=solver)
+    st = SolventTransport(m, list(m.boundaries), 0.0, 0.0, solver=solver, nonorthogonal=nonorthogonal)
     x = np.asarray(st.view.fv.cellCenters)
     K = K0[:dim, :dim] if tensor else np.eye(dim)
     s, c = np.sin(np.pi * x), np.cos(np.pi * x)
@@ -123,12 +124,38 @@ def run(out: Path, quick: bool = False):
                              "sweeps": info.sweeps, "wall_time_s": wall})
             rates[label] = np.log2(np.array(errs[:-1]) / errs[1:])
     ok = all(abs(r[-1] - 2.0) < 0.1 for r in rates.values())
+    skew = _skewed_series(rows, 3 if quick else 5)
     summary = ("L2 error of the cell-centred solvent operator against manufactured solutions; "
                "observed rates (last refinement should be within 0.1 of 2): "
                + "; ".join(f"{k}: {np.round(v, 3).tolist()}" for k, v in rates.items())
                + ". The tensor case sweeps the explicit tangential flux to 1e-12 "
-               "(one LU factorisation reused across sweeps).")
+               "(one LU factorisation reused across sweeps). " + skew)
     return Report(NAME, rows, summary, bool(ok))
+
+
+def _skewed_series(rows, levels):
+    """Rows and a sentence for the skewed Gmsh family, plain and corrected (report only)."""
+    try:
+        import gmsh  # noqa: F401
+    except ImportError:
+        return "Skewed meshes: skipped (no gmsh)."
+    from splitgel.mesh.quality import nonorthogonality
+
+    meshes = [skewed(level, 2) for level in range(levels)]
+    angle = max(nonorthogonality(m).max() for m in meshes)
+    out = []
+    for corrected in (False, True):
+        label = f"quad skewed {'corrected' if corrected else 'two-point'}"
+        errs = []
+        for m in meshes:
+            t0 = time.perf_counter()
+            e, info = mms_error(0, 2, False, mesh=m, nonorthogonal=corrected)
+            errs.append(e)
+            rows.append({"series": label, "cells": m.t.shape[1], "error": e,
+                         "rate": float(np.log2(errs[-2] / e)) if len(errs) > 1 else float("nan"),
+                         "sweeps": info.sweeps, "wall_time_s": time.perf_counter() - t0})
+        out.append(f"{label}: errors {np.round(errs, 5).tolist()}")
+    return f"Skewed Gmsh quads (up to {angle:.0f} deg, not part of the verdict): " + "; ".join(out) + "."
 
 
 if __name__ == "__main__":

@@ -157,7 +157,7 @@ def _oriented(path, p, t, kind, dim):
         # a tetrahedron cannot fold, and scikit-fem takes either vertex order (its own
         # unit mesh is negative in this sense): only flat ones are wrong
         detj = np.abs(detj)
-    positive, negative, bad = classify(detj, p, t)
+    _, negative, bad = classify(detj, p, t)
     if bad.any():
         k = int(np.argmax(bad))
         word = "tangled" if detj[:, k].min() < 0 < detj[:, k].max() else "degenerate"

@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 
 
-
 def _reference(kind):
     """Reference vertex positions (nverts, dim) of a cell of scikit-fem class ``kind``.
 

@@ -57,13 +57,19 @@ def boundary_tests(specs: dict) -> dict:
     out = {}
     for name, spec in (specs or {}).items():
         if "axis" in spec:
-            k, at = int(spec["axis"]), float(spec["at"])
-            out[name] = (lambda k, at: lambda x: np.abs(x[k] - at) <= 1e-9 * max(1.0, abs(at)))(k, at)
+            out[name] = _on_plane(int(spec["axis"]), float(spec["at"]))
         else:
-            c, r = np.asarray(spec["center"], float), float(spec["radius"])
-            out[name] = (lambda c, r: lambda x: np.linalg.norm(x[:len(c)] - c.reshape(-1, *([1] * (x.ndim - 1))),
-                                                               axis=0) <= r * (1 + 1e-9))(c, r)
+            out[name] = _within(np.asarray(spec["center"], float), float(spec["radius"]))
     return out
+
+
+def _on_plane(k, at):
+    tol = 1e-9 * max(1.0, abs(at))
+    return lambda x: np.abs(x[k] - at) <= tol
+
+
+def _within(c, r):
+    return lambda x: np.linalg.norm(x[:len(c)] - c.reshape(-1, *([1] * (x.ndim - 1))), axis=0) <= r * (1 + 1e-9)
 
 
 def initial_stretches(scene: dict, gel: Gel) -> tuple[float, float, float]:

@@ -70,7 +70,8 @@ class TransientRun:
             mu_gel = bath_jump_mu(F0, T_gel, gel)
             self.mu_init = np.full(ncells, mu_gel)
             self.solvent = SolventAdapter(SolventTransport(mesh, faces, mu_bath, self.mu_init, axisymmetric=axisym,
-                                                           solver=sv["transport"], tol=sv["transport_tol"]), J0)
+                                                           solver=sv["transport"], tol=sv["transport_tol"],
+                                                           nonorthogonal=sv["nonorthogonal"]), J0)
         else:
             mu_gel = mu_bath  # method 2: diffusion instantaneous, mu = bath everywhere
             self.mu_init = np.full(ncells, float(mu_bath))
@@ -79,7 +80,7 @@ class TransientRun:
         if self.has_heat:
             self.heat = HeatAdapter(HeatTransport(mesh, gel.D, T0=T0, bath_faces=faces, T_bath=T1,
                                                   axisymmetric=axisym, solver=sv["transport"],
-                                                  tol=sv["transport_tol"]))
+                                                  tol=sv["transport_tol"], nonorthogonal=sv["nonorthogonal"]))
         self.split = OperatorSplit(self.mech, gel, J0, solvent=self.solvent, heat=self.heat,
                                    control=_control(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
                                    T_init=T_gel if self.has_heat else T1,

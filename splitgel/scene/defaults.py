@@ -84,6 +84,9 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "transport": ("pcg", 'transport solver: "lu" (a fresh SuperLU each solve) or "pcg"/"gmres" (Krylov: '
                              'GMRES preconditioned by a kept LU on the fast path, whose matrix is nonsymmetric)'),
         "transport_tol": (1e-10, "FiPy solver tolerance"),
+        "nonorthogonal": (False, "over-relaxed non-orthogonal correction of the transport flux: converges on "
+                                 "skewed cells (Gmsh quads/hexes around holes), where the plain two-point flux "
+                                 "does not, but is not monotone (may overshoot the bath value)"),
     },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),

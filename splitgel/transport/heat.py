@@ -74,11 +74,13 @@ class HeatTransport:
         Linear tolerance; Picard and sweep tolerance relative to max |T|.
     max_picard : int
     face_average : {"harmonic", "arithmetic"}
+    nonorthogonal : bool
+        Non-orthogonal flux correction (see :mod:`splitgel.transport.operator`).
     """
 
     def __init__(self, skmesh, gel_D, phases: ThermalPhases = WATER_AND_PNIPAM, T0=303.0,
                  bath_faces=(), T_bath=283.0, *, axisymmetric=False, solver="lu", tol=1e-12,
-                 max_picard=30, max_sweeps=50, face_average="harmonic"):
+                 max_picard=30, max_sweeps=50, face_average="harmonic", nonorthogonal=False):
         if not (gel_D > 0 and np.isfinite(gel_D)):
             raise InputError(f"gel_D must be a positive diffusivity in m^2/s, got {gel_D!r}")
         self.view = MeshView(skmesh, axisymmetric=axisymmetric)
@@ -88,7 +90,8 @@ class HeatTransport:
         self.max_picard = int(max_picard)
         self.T_bath = float(T_bath)
         self.op = FVOperator(self.view, bath_faces, T_bath, T0, solver=solver, tol=tol,
-                             max_sweeps=max_sweeps, face_average=face_average, name="T")
+                             max_sweeps=max_sweeps, face_average=face_average, name="T",
+                             nonorthogonal=nonorthogonal)
         self.T_old = self.view.cell_values(T0, "T0").copy()
 
     def forget_factorizations(self):

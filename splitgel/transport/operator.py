@@ -9,11 +9,24 @@ Dirichlet values on chosen faces and zero flux elsewhere, and the implicit probl
 to faces by :meth:`MeshView.faces_from_cells`); in r-z everything is weighted by 2 pi r.
 
 Discretisation: the normal part of the face flux is FiPy's implicit two-point flux
-``(n.K.n) |f| (u_b - u_a) / d`` (an M-matrix, monotone, on orthogonal meshes).  The
-tangential part ``n.K.(g - (g.n) n)``, with ``g`` the arithmetic mean of the two cells'
-Gauss gradients, is an explicit source swept to a fixed point.  It is applied on
+with the over-relaxed non-orthogonal split: with ``e`` the unit vector from the cell
+centre to the neighbour's (a boundary face's centre), ``n = e / (e.n) + k`` and
+
+    (K Grad u).n |f| = (n.K.n) |f| (u_b - u_a) / (d e.n)  +  |f| (K n - (n.K.n) e / (e.n)) . g
+
+The first term is implicit (an M-matrix); the second, with ``g`` the arithmetic mean
+of the two cells' Gauss gradients, holds both the tangential part of a tensor ``K``
+and the non-orthogonal correction ``(n.K.n) k.g`` (``k`` is tangential to the face),
+and is an explicit source swept to a fixed point (deferred correction).  The
+non-orthogonal split is opt-in (``nonorthogonal=True``): it makes the scheme consistent on
+skewed cells but the matrix of the fast path (correction implicit) is no longer an
+M-matrix, and the maximum principle is lost (a distorted 3x3x3 cube cooled 303 -> 283 K
+reached 308.98 K with it).  Off, ``e`` is taken as ``n``: the monotone two-point flux.  On
+orthogonal faces ``e = n`` and it reduces to ``n.K.(g - (g.n) n)``.  It is applied on
 interior faces only: on a Dirichlet face the tangential derivative of a constant
-boundary value is exactly zero, and a closed face carries no flux at all.  (FiPy's own
+boundary value is exactly zero, and a closed face carries no flux at all.  Without the
+split the two-point flux does not converge on skewed cells (validation/transport_mms.py,
+``skewed``: rate 0.01 on recombined Gmsh quads).  (FiPy's own
 rank-2 DiffusionTerm adds its explicit tangential part on boundary faces too, which
 lets solvent leak through closed faces, and averages gradients harmonically; its
 measured MMS rate was irregular, 2.07-2.19, hence this replacement.)
@@ -78,11 +91,16 @@ class FVOperator:
         Cell -> face interpolation of the coefficient tensor.
     name : str
         For messages.
+    fast : bool
+        Solve with scipy (:class:`_LinearFV`) instead of FiPy's terms: the same system.
+    nonorthogonal : bool
+        Over-relaxed non-orthogonal correction (module docstring): consistent on skewed
+        cells, not monotone.
     """
 
     def __init__(self, view: MeshView, dirichlet_faces=(), dirichlet_value=0.0, u0=0.0, *,
                  solver="lu", tol=1e-12, max_sweeps=50, face_average="harmonic", name="u",
-                 fast=True):
+                 fast=True, nonorthogonal=False):
         fp = fipy()
         self.view = view
         self.name = name
@@ -103,6 +121,19 @@ class FVOperator:
         self._normals = np.asarray(fv.faceNormals)          # a -> b, outward on the boundary
         self._area = np.asarray(fv._faceAreas) * view.face_weight
         self._dist = np.asarray(fv._cellDistances)
+        # centre-to-centre direction: its angle to the normal is what the two-point flux
+        # misses on skewed cells (over-relaxed split: implicit along e, the rest explicit)
+        x = np.asarray(fv.cellCenters)
+        d = np.where(self._interior, x[:, np.maximum(b, 0)], np.asarray(fv.faceCenters)) - x[:, a]
+        e = d / np.linalg.norm(d, axis=0)
+        #: largest angle (deg) between a face normal and its cell-centre line
+        self.max_nonorthogonality = float(np.degrees(np.arccos(np.clip(np.min(np.abs(
+            np.einsum("if,if->f", e, self._normals))), 0.0, 1.0))))
+        if not nonorthogonal:
+            e = self._normals  # the plain two-point flux: e taken along n
+        self._cos = np.einsum("if,if->f", e, self._normals)
+        self._delta = e / self._cos
+        self._skewed = bool(np.any(np.abs(self._cos[self._interior] - 1.0) > 1e-12))
         self._volume = view.cell_volumes
         self._eq = None
         #: assemble and solve the same discrete system with scipy (see :class:`_LinearFV`)
@@ -121,12 +152,17 @@ class FVOperator:
         return self.view.faces_from_cells(np.asarray(K_cell, float), self.face_average)
 
     def _normal_coeff(self, Kf):
+        """Implicit face coefficient ``(n.K.n) / (e.n)`` (times area / d: the two-point flux)."""
         n = self._normals
-        return np.einsum("if,ijf,jf->f", n, Kf, n)
+        return np.einsum("if,ijf,jf->f", n, Kf, n) / self._cos
+
+    def _explicit(self, Kf) -> bool:
+        """Whether the flux has an explicit part: a tensor with off-diagonals, or skewed faces."""
+        return self._skewed or _has_offdiagonal(Kf)
 
     def _tangential_flux(self, Kf, u):
-        """Explicit tangential flux through each face (a -> b), times weighted area."""
-        if not _has_offdiagonal(Kf):
+        """Explicit flux through each face (a -> b), times weighted area: tangential + non-orthogonal."""
+        if not self._explicit(Kf):
             return None
         n = self._normals
         g = np.asarray(self._grad(u))
@@ -135,7 +171,7 @@ class FVOperator:
         gf[:, i] = 0.5 * (g[:, a[i]] + g[:, b[i]])
         Kn = np.einsum("ijf,jf->if", Kf, n)
         nKn = np.einsum("if,if->f", Kn, n)
-        q = np.einsum("if,if->f", Kn, gf) - nKn * np.einsum("if,if->f", gf, n)
+        q = np.einsum("if,if->f", Kn, gf) - nKn * np.einsum("if,if->f", gf, self._delta)
         q[~i] = 0.0
         return q * self._area
 
@@ -196,7 +232,7 @@ class FVOperator:
         a.value = np.asarray(a_cell, float) * v.cell_weight
         s_base = np.asarray(s_cell, float) * v.cell_weight
         s.value = s_base
-        tangential = _has_offdiagonal(Kf)
+        tangential = self._explicit(Kf)
         info = SolveInfo()
         t_int = self._scatter(self._tangential_flux(Kf, None)) if tangential else 0.0
         # FiPy multiplies sources by the cell volume: pass the integral / volume.
@@ -402,6 +438,7 @@ class _LinearFV:
         self.P = [(avg @ G).tocsr() for G in self.G]
         self.p0 = [avg @ g for g in self.g0]
         self.area, self.dist, self.normals = op._area, op._dist, op._normals
+        self.cos, self.delta = op._cos, op._delta
         self.interior = i
         self._tangential_pattern()
         self._lu = None
@@ -428,11 +465,10 @@ class _LinearFV:
         n = self.normals
         Kn = np.einsum("ijf,jf->if", Kf, n)
         nKn = np.einsum("if,if->f", Kn, n)
-        tpf = nKn * self.area / self.dist
-        tangential = _has_offdiagonal(Kf)
+        tpf = nKn * self.area / (self.dist * self.cos)
         w = None
-        if tangential:
-            w = (Kn - nKn[None, :] * n) * (self.area * self.interior)[None, :]
+        if op._explicit(Kf):
+            w = (Kn - nKn[None, :] * self.delta) * (self.area * self.interior)[None, :]
         del op
         return tpf, w
 

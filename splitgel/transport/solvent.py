@@ -75,20 +75,24 @@ class SolventTransport:
         Linear tolerance and tangential-sweep tolerance.
     face_average : {"harmonic", "arithmetic"}
         Cell -> face interpolation of ``Mbar``.
+    nonorthogonal : bool
+        Non-orthogonal flux correction (see :mod:`splitgel.transport.operator`).
     """
 
     def __init__(self, skmesh, bath_faces=(), mu_bath=0.0, mu0=0.0, *, Jp0=1.0,
                  axisymmetric=False, solver="lu", tol=1e-12, max_sweeps=50,
-                 face_average="harmonic"):
+                 face_average="harmonic", nonorthogonal=False):
         self.view = MeshView(skmesh, axisymmetric=axisymmetric)
         self.op = FVOperator(self.view, bath_faces, mu_bath, mu0, solver=solver, tol=tol,
-                             max_sweeps=max_sweeps, face_average=face_average, name="mu")
+                             max_sweeps=max_sweeps, face_average=face_average, name="mu",
+                             nonorthogonal=nonorthogonal)
         self.mu_bath = float(mu_bath)
         # The solve is posed for the increment mu^{k+1} - mu^k (zero on the bath): the
         # linear residual is then relative to the step's change, not to c mu / dt, which
         # is what makes the mass balance hold to ~1e-12 of the content change.
         self.inc = FVOperator(self.view, bath_faces, 0.0, 0.0, solver=self.op.solver, tol=tol,
-                              max_sweeps=max_sweeps, face_average=face_average, name="dmu")
+                              max_sweeps=max_sweeps, face_average=face_average, name="dmu",
+                              nonorthogonal=nonorthogonal)
         self.mu_old = self.view.cell_values(mu0, "mu0").copy()
         self.Jp_old = self.view.cell_values(Jp0, "Jp0").copy()
         self.content0 = self.content(self.Jp_old)
