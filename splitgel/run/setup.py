@@ -5,11 +5,18 @@ Shared by every runner so that a scene means the same thing whatever its physics
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from ..errors import InputError
 from ..material import law
 from ..material.params import Gel
+
+_log = logging.getLogger(__name__)
+
+#: non-orthogonality (deg) above which a transport scene without the correction is warned about
+SKEW_WARN_DEG = 10.0
 
 
 def build_mesh(scene: dict):
@@ -40,6 +47,14 @@ def build_mesh(scene: dict):
     dim = mesh.p.shape[0]
     if dim != (3 if kind == "3d" else 2):
         raise InputError(f"the mesh is {dim}-D but scene.kind = {kind!r}")
+    transport = any(p in scene["scene"]["physics"] for p in ("diffusion", "heat"))
+    if transport and not scene["solver"]["nonorthogonal"]:
+        from ..mesh.quality import nonorthogonality
+
+        angle = float(nonorthogonality(mesh).max())
+        if angle > SKEW_WARN_DEG:
+            _log.warning("mesh faces up to %.1f deg non-orthogonal: the two-point transport flux is not consistent "
+                         "there (docs/gmsh.md); solver.nonorthogonal = true corrects it but is not monotone", angle)
     for name in list(scene["bc"]) + list(scene["bath"]["faces"]):
         if name not in (mesh.boundaries or {}):
             known = ", ".join(sorted(mesh.boundaries or {}))
