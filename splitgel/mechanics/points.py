@@ -38,7 +38,7 @@ class PointEvaluator:
         self._pairs = []  # (point index, element, operator, dofs, f0)
         size = float(np.ptp(mech.mesh.p, axis=1).max())
         for i, x in enumerate(pts):
-            held = elements_holding(mech.mesh, x)
+            held = elements_holding(mech.mesh, x, nearest=True)
             if not held:
                 raise InputError(f"point {x.tolist()} lies in no element of the mesh")
             for e, X in held:

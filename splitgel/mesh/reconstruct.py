@@ -157,7 +157,7 @@ class PointReconstruction:
         #: per point: (cells holding it, their offsets x - x_c) or None on a bath facet
         self.holders: list = []
         for x in pts:
-            held = [e for e, _ in elements_holding(mesh, x)]
+            held = [e for e, _ in elements_holding(mesh, x, nearest=True)]
             if not held:
                 raise ValueError(f"point {x.tolist()} lies in no cell")
             if any(fixed[f] and _on_facet(mesh, f, x, 1e-9 * size) for e in held for f in mesh.t2f[:, e]):

@@ -5,11 +5,18 @@ Shared by every runner so that a scene means the same thing whatever its physics
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from ..errors import InputError
 from ..material import law
 from ..material.params import Gel
+
+_log = logging.getLogger(__name__)
+
+#: non-orthogonality (deg) above which a transport scene without the correction is warned about
+SKEW_WARN_DEG = 10.0
 
 
 def memory_limit_bytes(scene: dict) -> int:
@@ -94,7 +101,11 @@ def build_mesh(scene: dict):
         cells = [float(c) for c in m["cells"]]
         check_size(scene, float(np.prod(cells)), float(np.prod([c + 1 for c in cells])))
     if m["shape"] == "file":
-        mesh = meshes.load(m["file"])
+        mesh = meshes.load(m["file"], boundaries=boundary_tests(m["boundaries"]))
+        want = {"hex": "MeshHex1", "tet": "MeshTet1", "quad": "MeshQuad1", "tri": "MeshTri1"}[elem]
+        if type(mesh).__name__ != want:
+            # the scene's checks (transport needs quads/hexes) read mesh.element: it must be the file's
+            raise InputError(f"mesh.element = {elem!r} but {m['file']} holds {type(mesh).__name__} cells")
     elif m["shape"] == "box":
         mesh = meshes.box(m["size"], m["cells"], kind=elem)
     elif m["shape"] == "layer":
@@ -113,11 +124,44 @@ def build_mesh(scene: dict):
     dim = mesh.p.shape[0]
     if dim != (3 if kind == "3d" else 2):
         raise InputError(f"the mesh is {dim}-D but scene.kind = {kind!r}")
+    transport = any(p in scene["scene"]["physics"] for p in ("diffusion", "heat"))
+    if transport and not scene["solver"]["nonorthogonal"]:
+        from ..mesh.quality import nonorthogonality
+
+        angle = float(nonorthogonality(mesh).max())
+        if angle > SKEW_WARN_DEG:
+            _log.warning("mesh faces up to %.1f deg non-orthogonal: the two-point transport flux is not consistent "
+                         "there (docs/gmsh.md); solver.nonorthogonal = true corrects it but is not monotone", angle)
     for name in list(scene["bc"]) + list(scene["bath"]["faces"]):
         if name not in (mesh.boundaries or {}):
             known = ", ".join(sorted(mesh.boundaries or {}))
             raise InputError(f"boundary {name!r} is not on the mesh (it has: {known})")
     return mesh
+
+
+def boundary_tests(specs: dict) -> dict:
+    """``mesh.boundaries`` specs -> name: callable(x) -> bool on facet midpoints.
+
+    A plane ``{axis, at}`` takes facets within ``1e-9`` (times the size of the numbers)
+    of it; a ``{center, radius}`` takes facets whose midpoints are within the radius,
+    so the chords of a curved hole, which lie inside its circle, all count.
+    """
+    out = {}
+    for name, spec in (specs or {}).items():
+        if "axis" in spec:
+            out[name] = _on_plane(int(spec["axis"]), float(spec["at"]))
+        else:
+            out[name] = _within(np.asarray(spec["center"], float), float(spec["radius"]))
+    return out
+
+
+def _on_plane(k, at):
+    tol = 1e-9 * max(1.0, abs(at))
+    return lambda x: np.abs(x[k] - at) <= tol
+
+
+def _within(c, r):
+    return lambda x: np.linalg.norm(x[:len(c)] - c.reshape(-1, *([1] * (x.ndim - 1))), axis=0) <= r * (1 + 1e-9)
 
 
 def initial_stretches(scene: dict, gel: Gel) -> tuple[float, float, float]:

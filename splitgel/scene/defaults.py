@@ -45,6 +45,10 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "order": (1, "polynomial order of the displacement (1 or 2)"),
         "file": ("", "mesh file read with meshio (shape = \"file\")"),
         "distort": (0.0, "random interior node perturbation, as a fraction of the cell size"),
+        "boundaries": ({}, 'shape = "file": extra named boundaries for files without physical groups (VTK): '
+                           'NAME = {axis = k, at = x} (boundary facets on the plane x_k = x) or '
+                           'NAME = {center = [x, y(, z)], radius = r} (boundary facets whose midpoints lie '
+                           'within r of the centre in its first 2 or 3 coordinates: a hole about z, a sphere)'),
     },
     "bc": {},
     "load": {
@@ -91,6 +95,9 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                                      'cell means kept) or "constant" (the cell value)'),
         "memory_limit_gb": (0.0, "refuse a mesh whose expected peak memory exceeds this (GB); 0: the smaller of "
                                  "total memory and the process's address-space limit"),
+        "nonorthogonal": (False, "over-relaxed non-orthogonal correction of the transport flux: converges on "
+                                 "skewed cells (Gmsh quads/hexes around holes), where the plain two-point flux "
+                                 "does not, but is not monotone (may overshoot the bath value)"),
     },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),
@@ -102,7 +109,7 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
 }
 
 #: tables whose keys are user names, not schema keys
-FREE_TABLES = {("bc",), ("output", "probes")}
+FREE_TABLES = {("bc",), ("output", "probes"), ("mesh", "boundaries")}
 
 PHYSICS = ("mechanics", "diffusion", "heat")
 SCHEMES = ("bdf2", "euler")
