@@ -68,32 +68,26 @@ def _resume_scene(args, out: Path):
 
 
 def main(args) -> int:
-    from ..run import run_scene
+    # the command line is a thin layer over the Python API (splitgel.api): the same run either way
+    from ..api import Scene, load_scene, run
     from ..run.folder import safe_name
-    from ..scene.loader import resolve_text
 
     if args.resume and args.overwrite:
         raise InputError("--resume and --overwrite contradict each other: give one")
     if args.resume and args.out is None and args.scene is None:
         raise InputError("--resume needs --out DIR (or SCENE, for the default runs/<scene name>)")
-    source = None
     if args.resume and args.out is not None:
         out = Path(args.out)
-        scene, source = _resume_scene(args, out)
+        scene = Scene(*_resume_scene(args, out))
     else:
         if args.scene is None:
             raise InputError("a scene file is needed (it may be left out only with --out DIR --resume)")
-        path = Path(args.scene)
-        text = _read_text(path)
-        scene = resolve_text(text, path, args.overrides)
+        scene = load_scene(Path(args.scene), args.overrides)
         # scene.name comes from a file: one harmless path component under runs/, never a path
         out = Path(args.out) if args.out else Path("runs") / safe_name(scene["scene"]["name"])
         if args.resume:
-            scene, source = _resume_scene(args, out)
-        else:
-            source = {"text": text, "path": str(path.resolve()), "overrides": list(args.overrides)}
-    summary = run_scene(scene, out, resume=args.resume, quiet=args.quiet, overwrite=args.overwrite,
-                        source=source)
+            scene = Scene(*_resume_scene(args, out))
+    summary = run(scene, out, resume=args.resume, quiet=args.quiet, overwrite=args.overwrite).summary
     line = f"{summary['status']}: {summary['message']} ({out})"
     print(line, flush=True)
     if summary["status"] not in ("ok", "interrupted"):

@@ -7,11 +7,14 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, NumericalFailure
+
+log = logging.getLogger(__name__)
 
 
 def run_scene(scene: dict, out, resume: bool = False, quiet: bool = False, overwrite: bool = False,
@@ -46,19 +49,36 @@ def run_scene(scene: dict, out, resume: bool = False, quiet: bool = False, overw
 
     if resume and overwrite:
         raise InputError("--resume and --overwrite contradict each other: give one")
+    check_scene_size(scene)
+    progress = Progress(enabled=False if quiet else None)
+    physics = scene["scene"]["physics"]
+    with RunFolder(out, kind="run", resume=resume, overwrite=overwrite):
+        try:
+            if physics == ["mechanics"]:
+                from .static import run_static
+
+                return run_static(scene, Path(out), progress, resume=resume)
+            from .transient import run_transient
+
+            return run_transient(scene, Path(out), progress, resume=resume, source=source)
+        except NumericalFailure as exc:
+            # the build or the first solve failed before the runner had a summary to write:
+            # the folder still says how the run ended (while it is locked, so no one else writes)
+            from .directory import RunDirectory
+
+            progress.done()
+            log.info("run failed before its first step: %s", exc)
+            return RunDirectory(out, scene).write_summary("failed", str(exc), 0, {}, {}, where=exc.where)
+
+
+def check_scene_size(scene: dict) -> None:
+    """Refuse (InputError) a built mesh whose expected memory is above the machine's limit.
+
+    Called before a run folder is created, so that nothing is allocated or written for a
+    scene that cannot fit.  Meshes read from files are checked when they are read.
+    """
     if scene["mesh"]["shape"] != "file":
-        # a mesh too large for the machine is refused before its folder is even created
         from .setup import check_size
 
         cells = [float(c) for c in scene["mesh"]["cells"]]
         check_size(scene, float(np.prod(cells)), float(np.prod([c + 1 for c in cells])))
-    progress = Progress(enabled=False if quiet else None)
-    physics = scene["scene"]["physics"]
-    with RunFolder(out, kind="run", resume=resume, overwrite=overwrite):
-        if physics == ["mechanics"]:
-            from .static import run_static
-
-            return run_static(scene, Path(out), progress, resume=resume)
-        from .transient import run_transient
-
-        return run_transient(scene, Path(out), progress, resume=resume, source=source)

@@ -25,63 +25,121 @@ def build_mechanics(scene, mesh, gel, F0):
                         rtol=sv["newton_rtol"], maxiter=sv["newton_maxit"])
 
 
-def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
-    from ..mechanics import ContinuationStopped, sweep
-
-    if resume:
-        raise InputError("--resume applies to transient scenes; a static sweep is rerun from its start")
+def build_static(scene: dict) -> dict:
+    """What a static scene builds: ``mesh``, ``F0``, probe ``points``, ``mech``, ``probes``."""
     gel = gel_of(scene)
     mesh = build_mesh(scene)
     F0 = initial_stretches(scene, gel)
     points = probe_points(scene, mesh)
     mech = build_mechanics(scene, mesh, gel, F0)
-    probe_at = Probes(points, mesh, mech, (), scene["scene"]["kind"])
-    rd = RunDirectory(out, scene)
-    writer = FieldWriter(rd, mesh, mech) if scene["output"]["xdmf"] else None
+    return {"mesh": mesh, "F0": F0, "points": points, "mech": mech,
+            "probes": Probes(points, mesh, mech, (), scene["scene"]["kind"])}
+
+
+def static_points(scene: dict, built: dict | None = None):
+    """Build a static scene and follow its load path; yield one point per converged load value.
+
+    Each point is a dict: ``value`` (the load value), ``param`` (``"T"`` or ``"mu"``),
+    ``u``, ``fields`` (the mechanics' cell fields), ``mu``, ``T``, ``probes``
+    (``{probe: {quantity: value}}``), ``row`` (the history row), ``result`` (the
+    Newton result), ``mech`` (the mechanics).  Nothing is written.  ``built`` is :func:`build_static`'s result
+    (built here if not given).
+
+    Raises
+    ------
+    ContinuationStopped
+        The path could not be continued; its ``stopped_at`` holds the load value and mean J
+        of the last converged point (None if there was none).
+    """
+    from ..mechanics import ContinuationStopped, sweep
+
+    built = built or build_static(scene)
+    mech, probe_at, points, F0 = built["mech"], built["probes"], built["points"], built["F0"]
     param = "T" if scene["load"]["T"] else "mu"
     targets = scene["load"][param]
     T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
-    steps, final, probes, status, message = 0, {}, {}, "ok", "done"
-    stopped_at = None
-    newton_its = []
     try:
-        gen = sweep(mech, targets, param=param, mu=mu0, T=T0, start=T0 if param == "T" else mu0)
-        for value, res in gen:
+        for value, res in sweep(mech, targets, param=param, mu=mu0, T=T0, start=T0 if param == "T" else mu0):
             T = value if param == "T" else T0
             mu = value if param == "mu" else mu0
-            rd.timings["mechanics assembly"] += res.time_assembly
-            rd.timings["mechanics solve"] += res.time_solve
-            newton_its.append(res.iterations)
             fields = mech.cell_fields(res.u, mu, T)
             row = {"t_s": 0.0, "tbar": 0.0, "dt": 0.0, "T": T, "mu": mu,
                    "volume_ratio": mech.volume_ratio(res.u), "J_mean": float(np.mean(fields["J"])),
                    "newton_iterations": res.iterations}
-            if points:
-                probes = probe_at.values(res.u, mu, T, with_mu=False, with_T=False)
-                row.update(Probes.columns(probes))
-            rd.history_row(row)
-            if writer:
-                writer.write(steps, res.u, fields, mu, T)
-            steps += 1
-            final = {"volume_ratio": row["volume_ratio"], "J_mean": row["J_mean"], param: value}
-            progress.update(f"{param} = {value:.6g}  ({steps}/{len(targets)})  newton {res.iterations}")
+            probes = probe_at.values(res.u, mu, T, with_mu=False, with_T=False) if points else {}
+            row.update(Probes.columns(probes))
+            yield {"value": value, "param": param, "u": res.u, "fields": fields, "mu": mu, "T": T,
+                   "probes": probes, "row": row, "result": res, "mech": mech}
     except ContinuationStopped as stop:
-        status = "failed"
-        message = f"continuation stopped: {stop}"
-        log.info(message)  # the command line reports it once, on stderr
+        stop.stopped_at = None
         if stop.last is not None:
             value, res = stop.last
             T = value if param == "T" else T0
             mu = value if param == "mu" else mu0
-            stopped_at = {param: float(value), "J_mean": float(np.mean(mech.cell_fields(res.u, mu, T)["J"]))}
+            stop.stopped_at = {param: float(value), "J_mean": float(np.mean(mech.cell_fields(res.u, mu, T)["J"]))}
+        raise
+
+
+def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
+    """Run the static ``scene`` into ``out``; return the summary (see :func:`iter_static`)."""
+    gen = iter_static(scene, out, progress, resume=resume)
+    while True:
+        try:
+            next(gen)
+        except StopIteration as done:
+            return done.value
+
+
+def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool = False):
+    """Run the static ``scene`` into ``out``, yielding each point of :func:`static_points` once written.
+
+    The generator returns the summary (also in summary.json).  A caller that stops
+    iterating early gets a summary with status ``"interrupted"``; with ``reraise`` a
+    :class:`ContinuationStopped` is raised again after the summary is saved.
+    """
+    from ..mechanics import ContinuationStopped
+
+    if resume:
+        raise InputError("--resume applies to transient scenes; a static sweep is rerun from its start")
+    built = build_static(scene)
+    rd = RunDirectory(out, scene)
+    writer = FieldWriter(rd, built["mesh"], built["mech"]) if scene["output"]["xdmf"] else None
+    param = "T" if scene["load"]["T"] else "mu"
+    targets = scene["load"][param]
+    steps, final, probes, status, message = 0, {}, {}, "ok", "done"
+    stopped_at, ended = None, None
+    newton_its = []
+    try:
+        for point in static_points(scene, built):
+            res, row, value = point["result"], point["row"], point["value"]
+            rd.timings["mechanics assembly"] += res.time_assembly
+            rd.timings["mechanics solve"] += res.time_solve
+            newton_its.append(res.iterations)
+            probes = point["probes"]
+            rd.history_row(row)
+            if writer:
+                writer.write(steps, res.u, point["fields"], point["mu"], point["T"])
+            steps += 1
+            final = {"volume_ratio": row["volume_ratio"], "J_mean": row["J_mean"], param: value}
+            progress.update(f"{param} = {value:.6g}  ({steps}/{len(targets)})  newton {res.iterations}")
+            yield point
+    except ContinuationStopped as stop:
+        status = "failed"
+        message = f"continuation stopped: {stop}"
+        log.info(message)  # the command line reports it once, on stderr
+        stopped_at, ended = stop.stopped_at, stop
+    except GeneratorExit:
+        status, message = "interrupted", f"stopped by the caller after {steps} load points"
     finally:
         progress.done()
         if writer:
             writer.close()
         rd.close()
     summary = rd.write_summary(status, message, steps, final, probes,
-                               newton_iterations=newton_its, F0=list(F0), stopped_at=stopped_at)
+                               newton_iterations=newton_its, F0=list(built["F0"]), stopped_at=stopped_at)
     _figure(rd, param, stopped_at)
+    if reraise and ended is not None:
+        raise ended
     return summary
 
 

@@ -10,6 +10,7 @@ summary saying how it ended.
 from __future__ import annotations
 
 import logging
+from contextlib import nullcontext
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from ..errors import NumericalFailure
 from ..scene import gel_of
 from .directory import RunDirectory
 from .frames import FieldWriter
-from .interrupt import stop_between_steps
+from .interrupt import StopRequest, stop_between_steps
 from .probes import Probes
 from .setup import bath_jump_mu, build_mesh, free_axis, initial_stretches, probe_points
 from .static import build_mechanics
@@ -121,7 +122,11 @@ class TransientRun:
 
 
 def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, stop, box):
-    """Consume the integrator; ``box["last"]`` is always a state whose outputs are all written."""
+    """Drive the integrator; ``box["last"]`` is always a state whose outputs are all written.
+
+    Yields each state once its outputs are written (the checkpointed state of a resume is
+    not yielded again: it is already in history and fields).
+    """
     first = True
     for t, s in tr.split.run(state):
         if first and resume:
@@ -136,11 +141,38 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
             checkpoint(s)
         progress.update(f"tbar = {s.t:.4g} / {scene['time']['end']:g}  dt = {s.stats.get('dt', 0):.3g}  "
                         f"fs {s.stats.get('fs_iterations', 0)}  newton {s.stats.get('newton_iterations', 0)}")
+        yield s
         if stop.requested:
             return
 
 
 def run_transient(scene: dict, out, progress, resume: bool = False, source: dict | None = None) -> dict:
+    """Run ``scene`` into the run directory ``out``; return the summary (see :func:`iter_transient`)."""
+    gen = iter_transient(scene, out, progress, resume=resume, source=source)
+    while True:
+        try:
+            next(gen)
+        except StopIteration as done:
+            return done.value
+
+
+def iter_transient(scene: dict, out, progress, resume: bool = False, source: dict | None = None,
+                   handle_sigint: bool = True, reraise: bool = False):
+    """Run ``scene`` into ``out``, yielding ``(TransientRun, CoupledState)`` after each written step.
+
+    The generator returns the summary (also written to summary.json).  A caller that
+    stops iterating early (``close()``) gets a checkpoint and a summary with status
+    ``"interrupted"``, as for Ctrl-C.
+
+    Parameters
+    ----------
+    handle_sigint : bool
+        Turn the first Ctrl-C into a stop between steps.  Off for callers whose own code
+        runs between the steps (a handler left installed there would swallow their Ctrl-C).
+    reraise : bool
+        After saving, raise the :class:`NumericalFailure` or ``KeyboardInterrupt`` that ended
+        the run instead of only recording it: a caller consuming the states needs to see it.
+    """
     rd = RunDirectory(out, scene, resume=resume, source=source)
     tr = TransientRun(scene)
     outcfg = scene["output"]
@@ -160,9 +192,11 @@ def run_transient(scene: dict, out, progress, resume: bool = False, source: dict
         rd.write_checkpoint(s.arrays(), {**s.scalars(), "frames": writer.frames if writer else 0,
                                          "wall_time_s": rd.elapsed()})
 
+    ended = None  # the exception to re-raise after saving (reraise=True)
     try:
-        with stop_between_steps() as stop:
-            _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, stop, box)
+        with (stop_between_steps() if handle_sigint else nullcontext(StopRequest())) as stop:
+            for s in _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, stop, box):
+                yield tr, s
         if stop.requested:
             raise KeyboardInterrupt
         t_last = box["last"].t
@@ -172,10 +206,17 @@ def run_transient(scene: dict, out, progress, resume: bool = False, source: dict
         status = "failed"
         message = f"{exc}; saved up to tbar = {box['last'].t:.6g} (checkpoint, history, fields)"
         log.info(message)
-    except KeyboardInterrupt:
+        ended = exc
+    except KeyboardInterrupt as exc:
         status = "interrupted"
         message = (f"interrupted at tbar = {box['last'].t:.6g}; continue with: splitgel run --out "
                    f"{rd.path} --resume")
+        ended = exc
+    except GeneratorExit:
+        # the caller stopped iterating: saved like an interrupt, so that it can be resumed
+        status = "interrupted"
+        message = (f"stopped by the caller at tbar = {box['last'].t:.6g}; continue with: splitgel run "
+                   f"--out {rd.path} --resume")
     finally:
         last = box["last"]
         progress.done()
@@ -200,4 +241,6 @@ def run_transient(scene: dict, out, progress, resume: bool = False, source: dict
         from .figures import history_figure
 
         history_figure(rd)
+    if reraise and ended is not None:
+        raise ended
     return summary
