@@ -25,12 +25,21 @@ import logging
 # first imports the subpackage, and it is in sys.modules from here on, so internal imports
 # (``from splitgel.run.transient import ...``, ``from .run import ...``) still reach it.
 from . import run as _run_package  # noqa: F401
-from .api import InputError, NumericalFailure, Run, Scene, State, load_scene, run, simulate
+from .api import (
+    InputError,
+    NumericalFailure,
+    Run,
+    Scene,
+    State,
+    load_scene,
+    run,
+    simulate,
+)
 
 __version__ = "0.1.0"
 
-__all__ = ["load_scene", "Scene", "run", "Run", "simulate", "State", "equilibrium",
-           "InputError", "NumericalFailure", "__version__"]
+__all__ = ["InputError", "NumericalFailure", "Run", "Scene", "State", "__version__", "equilibrium",
+           "load_scene", "run", "simulate"]
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 

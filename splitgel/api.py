@@ -29,7 +29,7 @@ import numpy as np
 
 from .errors import InputError, NumericalFailure
 
-__all__ = ["Scene", "load_scene", "run", "Run", "simulate", "State", "InputError", "NumericalFailure"]
+__all__ = ["InputError", "NumericalFailure", "Run", "Scene", "State", "load_scene", "run", "simulate"]
 
 
 # -- scenes ------------------------------------------------------------------------------

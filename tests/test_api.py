@@ -30,7 +30,7 @@ def test_splitgel_run_is_the_function_and_the_subpackage_still_imports():
             "assert callable(splitgel.run) and splitgel.run is splitgel.api.run\n"
             "assert splitgel.equilibrium.free_swelling\n"
             "assert 'fipy' not in sys.modules, 'import splitgel must stay light'\n")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=False)
     assert proc.returncode == 0, proc.stderr
 
 
@@ -115,7 +115,7 @@ def test_api_run_equals_cli_run(heat_runs):
 
 
 def test_simulate_states_are_the_history_rows(heat_runs):
-    _, scene, api, states = heat_runs
+    _, _, api, states = heat_runs
     h = api.history
     assert len(states) == len(h)
     for (t, s), (_, row) in zip(states, h.iterrows()):
@@ -143,7 +143,7 @@ def test_simulate_states_are_the_history_rows(heat_runs):
 
 def test_custom_measurement_in_a_simulate_loop(heat_runs):
     """What a user computes from states: the coldest cell and the gel's mean J against time."""
-    _, scene, api, states = heat_runs
+    _, _, api, states = heat_runs
     t = np.array([s.t for _, s in states])
     coldest = np.array([s.T.min() for _, s in states])
     jbar = np.array([s.J.mean() for _, s in states])
@@ -158,7 +158,7 @@ def test_custom_measurement_in_a_simulate_loop(heat_runs):
 
 
 def test_simulate_with_out_writes_the_run_and_break_then_resume_by_cli(heat_runs, tmp_path):
-    _, scene, api, states = heat_runs
+    _, scene, api, _ = heat_runs
     out = tmp_path / "sim"
     seen = []
     for t, s in splitgel.simulate(scene, out=out):

@@ -54,7 +54,7 @@ def static_points(scene: dict, built: dict | None = None):
     from ..mechanics import ContinuationStopped, sweep
 
     built = built or build_static(scene)
-    mech, probe_at, points, F0 = built["mech"], built["probes"], built["points"], built["F0"]
+    mech, probe_at, points = built["mech"], built["probes"], built["points"]
     param = "T" if scene["load"]["T"] else "mu"
     targets = scene["load"][param]
     T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
