@@ -34,12 +34,13 @@ from .api import (
     load_scene,
     run,
     simulate,
+    validate,
 )
 
 __version__ = "0.1.0"
 
 __all__ = ["InputError", "NumericalFailure", "Run", "Scene", "State", "__version__", "equilibrium",
-           "load_scene", "run", "simulate"]
+           "load_scene", "run", "simulate", "validate"]
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 

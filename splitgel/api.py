@@ -19,8 +19,10 @@ Everything here is re-exported from :mod:`splitgel`.  Bad input raises
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +31,9 @@ import numpy as np
 
 from .errors import InputError, NumericalFailure
 
-__all__ = ["InputError", "NumericalFailure", "Run", "Scene", "State", "load_scene", "run", "simulate"]
+log = logging.getLogger(__name__)
+
+__all__ = ["InputError", "NumericalFailure", "Run", "Scene", "State", "load_scene", "run", "simulate", "validate"]
 
 
 # -- scenes ------------------------------------------------------------------------------
@@ -518,3 +522,61 @@ def _written_states(scene, out, static, resume, overwrite):
                     yield float(s.t), _transient_state(tr, s)
             finally:
                 gen.close()
+
+
+# -- validation --------------------------------------------------------------------------
+
+def validate(names=None, out="validation-report", *, quick: bool = False, folder=None) -> list[dict]:
+    """Run validation cases and write their report, as ``splitgel validate`` does.
+
+    Parameters
+    ----------
+    names : list of str, optional
+        Cases to run (default: all; ``splitgel validate list`` lists them).
+    out : str or path-like
+        The report folder: ``README.md`` (a table of the cases), ``index.json`` and one
+        sub-folder per case (Markdown, CSV and a plot of error against run time).  An
+        earlier report there is replaced; any other non-empty folder is refused.
+    quick : bool
+        Small versions of each case.
+    folder : str or path-like, optional
+        Where the case files are (default ``$SPLITGEL_VALIDATION_DIR``, ``./validation``
+        or the checkout's).
+
+    Returns
+    -------
+    list of dict
+        Per case: ``name``, ``passed``, ``summary``, ``rows``, ``wall_time_s``.
+
+    Raises
+    ------
+    InputError
+        An unknown case name, no validation folder, a folder that is not a report.
+    """
+    from .report import markdown_table, write_report
+    from .run.folder import RunFolder
+    from .validation import describe, discover
+
+    known = describe(folder)
+    names = list(names) if names else sorted(known)
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise InputError(f"unknown validation case {unknown[0]!r}; known: {', '.join(sorted(known))}")
+    out = Path(out)
+    index = []
+    # the report folder is validate's own: an earlier report there is replaced, anything else refused
+    with RunFolder(out, kind="validate", overwrite=True):
+        cases = discover(folder)  # this runs the case files: only once the names are known
+        for name in names:
+            log.info("validation case %s", name)
+            t0 = time.perf_counter()
+            report = cases[name].run(out / name, quick=quick)
+            entry = write_report(report, out / name)
+            entry["wall_time_s"] = round(time.perf_counter() - t0, 2)
+            index.append(entry)
+            log.info("%s: %s (%.1f s)", name, "PASS" if report.passed else "FAIL", entry["wall_time_s"])
+        (out / "index.json").write_text(json.dumps(index, indent=1))
+        rows = [{"case": e["name"], "passed": e["passed"], "wall_time_s": e["wall_time_s"],
+                 "report": f"{e['name']}/{e['name']}.md"} for e in index]
+        (out / "README.md").write_text("# splitgel validation report\n\n" + markdown_table(rows))
+    return index

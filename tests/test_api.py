@@ -215,3 +215,27 @@ def test_static_scene_one_state_per_load_point(tmp_path):
     np.testing.assert_array_equal(h["volume_ratio"], [s.volume_ratio for s in states])
     fig = run.figure()
     assert fig.axes[0].get_xlabel() == "T (K)"
+
+
+def test_validate_is_the_function_the_cli_calls(tmp_path, capsys):
+    folder = tmp_path / "cases"
+    folder.mkdir()
+    (folder / "free283.py").write_text(
+        'NAME = "free283"\nDESCRIPTION = "analytic free swelling at 283 K"\n'
+        "from splitgel.equilibrium import free_swelling\n"
+        "from splitgel.report import Report\n"
+        "def run(out, quick=False):\n"
+        "    s = max(st.stretch for st in free_swelling().states_at(283.0))\n"
+        "    err = abs(s - 3.067311) / 3.067311\n"
+        "    return Report(name=NAME, rows=[{'series': 'a', 'error': err, 'wall_time_s': 0.01, 'stretch': s}],\n"
+        "                  summary=f'stretch {s:.6f}', passed=err < 1e-6)\n")
+    index = splitgel.validate(out=tmp_path / "rep", folder=folder, quick=True)
+    assert [(e["name"], e["passed"], e["summary"]) for e in index] == [("free283", True, "stretch 3.067311")]
+    assert json.loads((tmp_path / "rep" / "free283" / "free283.json").read_text())["table"][0]["stretch"] \
+        == pytest.approx(3.067311, abs=5e-7)
+    # the CLI is the same call: it replaces its own earlier report and says where it is
+    assert main(["validate", "--dir", str(folder), "--out", str(tmp_path / "rep"), "--quick"]) == 0
+    assert "report written to" in capsys.readouterr().out
+    assert json.loads((tmp_path / "rep" / "index.json").read_text())[0]["name"] == "free283"
+    with pytest.raises(splitgel.InputError, match="unknown validation case"):
+        splitgel.validate(["nope"], out=tmp_path / "rep2", folder=folder)
