@@ -357,7 +357,8 @@ class Run:
 
 # -- states ------------------------------------------------------------------------------
 
-@dataclass(frozen=True)
+# eq=False: field-wise == on arrays has no single truth value; states compare by identity
+@dataclass(frozen=True, eq=False)
 class State:
     """The public view of one state of a run (a copy: read-only arrays).
 
