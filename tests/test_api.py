@@ -239,3 +239,26 @@ def test_validate_is_the_function_the_cli_calls(tmp_path, capsys):
     assert json.loads((tmp_path / "rep" / "index.json").read_text())[0]["name"] == "free283"
     with pytest.raises(splitgel.InputError, match="unknown validation case"):
         splitgel.validate(["nope"], out=tmp_path / "rep2", folder=folder)
+
+
+def test_static_simulate_with_out_break_leaves_an_interrupted_run(tmp_path):
+    scene = splitgel.load_scene(STUDIES / "free_swelling.toml", {"output.figures": False})
+    for _, s in splitgel.simulate(scene, out=tmp_path / "r"):
+        if s.step == 1:
+            break
+    run = splitgel.Run(tmp_path / "r")
+    assert run.status == "interrupted" and run.summary["steps"] == 2
+    assert list(run.history["T"]) == [285.0, 290.0]
+    assert run.fields()["frames"] == 2
+
+
+def test_scene_pickles_with_its_source():
+    import pickle
+
+    scene = splitgel.load_scene(STUDIES / "cube_method2.toml", {"mesh.cells": [2, 2, 2]})
+    back = pickle.loads(pickle.dumps(scene))
+    assert back == scene and isinstance(back, splitgel.Scene) and back.source == scene.source
+    # overrides on a Scene re-resolve its file, and the record keeps all of them
+    more = splitgel.api._as_scene(scene, {"material.Nv": 0.02})
+    assert more["material"]["Nv"] == 0.02 and more["mesh"]["cells"] == [2, 2, 2]
+    assert more.source["overrides"] == ["mesh.cells=[2, 2, 2]", "material.Nv=0.02"]
