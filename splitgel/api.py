@@ -435,7 +435,9 @@ def simulate(scene, out=None, *, overrides=None, resume: bool = False, overwrite
         Also write the run folder as :func:`run` does (history row, fields frame and
         checkpoint before each state is yielded; summary at the end).  A loop that stops
         early leaves a checkpoint and a summary with status ``"interrupted"``: it can be
-        continued with ``resume=True``.  Without ``out`` nothing is written.
+        continued with ``resume=True``.  That happens when the generator is closed: at
+        once for a ``for`` loop's own generator, else call its ``close()`` (the run folder
+        stays locked until then).  Without ``out`` nothing is written.
     overrides : mapping or list of str, optional
         As for :func:`load_scene`.
     resume, overwrite : bool
