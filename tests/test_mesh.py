@@ -111,3 +111,19 @@ def test_load_errors(tmp_path):
     bad.write_text("this is not a mesh")
     with pytest.raises(InputError):
         load(bad)
+
+
+def test_graded_axis_sizes_fall_geometrically_and_box_keeps_its_volume_and_faces():
+    import skfem
+
+    from splitgel.mesh.builders import graded_axis
+
+    x = graded_axis(0.5, 8, 3.0)
+    h = np.diff(x)
+    assert x[0] == 0.0 and x[-1] == pytest.approx(0.5) and h[0] / h[-1] == pytest.approx(3.0)
+    assert np.allclose(h[1:] / h[:-1], 3.0 ** (-1 / 7))
+    assert np.array_equal(graded_axis(1.0, 4, 1.0), np.linspace(0, 1, 5))
+    m = box([0.5, 0.5, 0.5], 4, grading=[2.0, 1.0, 4.0])
+    vol = skfem.Functional(lambda w: 1.0 + 0 * w.x[0]).assemble(skfem.CellBasis(m, skfem.ElementHex1()))
+    assert vol == pytest.approx(0.125, rel=1e-12)
+    assert all(len(m.boundaries[f]) == 16 for f in ("xmin", "xmax", "zmin", "zmax"))

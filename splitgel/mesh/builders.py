@@ -30,14 +30,31 @@ def _check_lengths(lengths):
     return lengths
 
 
-def _grid(lengths, cells, kind, default):
+def graded_axis(L: float, n: int, g: float = 1.0) -> np.ndarray:
+    """``n + 1`` nodes on ``[0, L]`` whose cell sizes fall geometrically by the factor ``g``.
+
+    ``g`` is the size of the first cell (at 0) over the size of the last (at L): ``g > 1``
+    puts small cells at ``x = L``, where the bath sits in the shipped scenes and the
+    diffusion front is steepest; 1 is uniform.
+    """
+    if not (np.isfinite(g) and g > 0):
+        raise InputError(f"mesh.grading must be positive, got {g!r}")
+    if n == 1 or g == 1.0:
+        return np.linspace(0.0, L, n + 1)
+    sizes = (1.0 / g) ** (np.arange(n) / (n - 1))
+    x = np.concatenate([[0.0], np.cumsum(sizes)])
+    return L * x / x[-1]
+
+
+def _grid(lengths, cells, kind, default, grading=None):
     ndim = len(lengths)
     table = _KINDS_3D if ndim == 3 else _KINDS_2D
     kind = kind or default
     if kind not in table:
         raise InputError(f"mesh kind {kind!r} is not a {ndim}-D kind; use one of {sorted(table)}")
     cells = _check_cells(cells, ndim)
-    axes = [np.linspace(0.0, L, n + 1) for L, n in zip(lengths, cells)]
+    grading = np.broadcast_to(np.asarray(1.0 if grading is None else grading, float), (ndim,))
+    axes = [graded_axis(L, n, g) for L, n, g in zip(lengths, cells, grading)]
     return table[kind].init_tensor(*axes)
 
 
@@ -57,7 +74,7 @@ def _plane_tags(mesh, lengths, names):
     return mesh.with_boundaries(tags)
 
 
-def box(lengths, cells, kind=None):
+def box(lengths, cells, kind=None, grading=None):
     """A box ``[0, L1] x [0, L2] (x [0, L3])`` of structured cells.
 
     Parameters
@@ -67,6 +84,8 @@ def box(lengths, cells, kind=None):
     cells : int or sequence of int
         Cells per direction (tets/tris split each hex/quad).
     kind : {"hex", "tet"} in 3-D, {"quad", "tri"} in 2-D; default hex / quad.
+    grading : float or sequence of float, optional
+        Per axis, the first cell's size over the last's (:func:`graded_axis`).
 
     Returns
     -------
@@ -74,12 +93,12 @@ def box(lengths, cells, kind=None):
         With boundaries ``xmin, xmax, ymin, ymax`` (and ``zmin, zmax`` in 3-D).
     """
     lengths = _check_lengths(lengths)
-    mesh = _grid(lengths, cells, kind, "hex" if len(lengths) == 3 else "quad")
+    mesh = _grid(lengths, cells, kind, "hex" if len(lengths) == 3 else "quad", grading)
     names = [(f"{a}min", f"{a}max") for a in _AXES[: len(lengths)]]
     return _plane_tags(mesh, lengths, names)
 
 
-def layer(width, thickness, cells, kind=None):
+def layer(width, thickness, cells, kind=None, grading=None):
     """A layer of gel on a substrate: thickness along the last axis.
 
     Parameters
@@ -93,6 +112,8 @@ def layer(width, thickness, cells, kind=None):
         Cells per direction, the last one through the thickness.
     kind : str, optional
         Element shape as in :func:`box`.
+    grading : float or sequence of float, optional
+        As in :func:`box` (the last axis: small cells at the top).
 
     Returns
     -------
@@ -102,7 +123,7 @@ def layer(width, thickness, cells, kind=None):
     """
     widths = [float(w) for w in np.atleast_1d(width)]
     lengths = _check_lengths(widths + [float(thickness)])
-    mesh = _grid(lengths, cells, kind, "hex" if len(lengths) == 3 else "quad")
+    mesh = _grid(lengths, cells, kind, "hex" if len(lengths) == 3 else "quad", grading)
     if len(lengths) == 2:
         names = [("left", "right"), ("bottom", "top")]
     else:

@@ -107,10 +107,11 @@ def build_mesh(scene: dict):
             # the scene's checks (transport needs quads/hexes) read mesh.element: it must be the file's
             raise InputError(f"mesh.element = {elem!r} but {m['file']} holds {type(mesh).__name__} cells")
     elif m["shape"] == "box":
-        mesh = meshes.box(m["size"], m["cells"], kind=elem)
+        mesh = meshes.box(m["size"], m["cells"], kind=elem, grading=m["grading"])
     elif m["shape"] == "layer":
         width = m["size"][:-1]
-        mesh = meshes.layer(width[0] if len(width) == 1 else width, m["size"][-1], m["cells"], kind=elem)
+        mesh = meshes.layer(width[0] if len(width) == 1 else width, m["size"][-1], m["cells"], kind=elem,
+                            grading=m["grading"])
     elif m["shape"] == "disk":
         if kind != "axisymmetric":
             raise InputError('mesh.shape = "disk" is the r-z section of an axisymmetric scene')

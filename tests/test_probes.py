@@ -1,0 +1,79 @@
+"""Point values: the finite-element solution at a point, and the cell-field reconstructions.
+
+References: fields the discretisations represent exactly (a quadratic displacement on
+Q2 elements, a linear cell field away from closed boundaries), the bath value on bath
+facets, each cell's quadrature mean, and the range of the values fitted.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from splitgel.material import Gel
+from splitgel.mechanics import GelMechanics
+from splitgel.mesh import box
+from splitgel.mesh.reconstruct import PointReconstruction, QuadratureReconstruction
+
+GEL = Gel(Nv=0.01)
+
+
+def _centroids(mesh):
+    return mesh.p[:, mesh.t].mean(axis=1)
+
+
+def test_point_reconstruction_is_exact_for_a_linear_field_inside():
+    mesh = box([1.0, 1.0, 1.0], 6)
+    a, b = 0.3, np.array([1.0, -2.0, 0.5])
+    v = a + b @ _centroids(mesh)
+    pts = np.array([[0.41, 0.52, 0.47], [0.5, 0.5, 0.5]])   # inside an interior cell; a shared corner
+    got = PointReconstruction(mesh, pts).values(v)
+    assert got == pytest.approx(a + pts @ b, abs=1e-12)
+
+
+def test_point_on_a_bath_facet_takes_the_bath_value_and_values_stay_in_range():
+    mesh = box([1.0, 1.0, 1.0], 4)
+    bath = mesh.boundaries["xmax"]
+    rng = np.random.default_rng(3)
+    v = rng.uniform(-1.0, 0.0, mesh.t.shape[1])
+    pts = np.array([[1.0, 0.3, 0.6], [0.0, 0.0, 0.0], [0.9, 0.9, 0.1], [0.37, 0.61, 0.13]])
+    got = PointReconstruction(mesh, pts, bath).values(v, 0.5)
+    assert got[0] == 0.5
+    assert np.all(got[1:] >= v.min() - 1e-14) and np.all(got[1:] <= 0.5 + 1e-14)
+    # a symmetry corner of a field falling outward: the value does not exceed the cell's (no overshoot)
+    mesh2 = box([1.0, 1.0, 1.0], 4)
+    v2 = -np.sum(_centroids(mesh2) ** 2, axis=0)
+    corner = PointReconstruction(mesh2, np.zeros((1, 3))).values(v2)[0]
+    assert corner <= v2.max() + 1e-14
+
+
+def test_quadrature_reconstruction_keeps_cell_means_and_is_exact_for_linear_fields():
+    mech = GelMechanics(box([1.0, 1.0, 1.0], 4), GEL, F0=2.0, order=2)
+    xq = mech.sbasis.global_coordinates().value
+    rec = QuadratureReconstruction(mech.mesh, xq, mech.sbasis.dx, mech.mesh.boundaries["xmax"])
+    rng = np.random.default_rng(1)
+    v = rng.uniform(-1.0, 0.0, mech.nel)
+    q = rec.values(v, 0.0)
+    dx = mech.sbasis.dx
+    assert np.allclose((q * dx).sum(1) / dx.sum(1), v, rtol=0, atol=1e-13)   # mean kept, limited or not
+    b = np.array([0.2, -0.1, 0.3])
+    lin = b @ (np.einsum("icq,cq->ic", xq, dx) / dx.sum(1))
+    ql = rec.values(lin, 0.0)
+    inner = np.flatnonzero(np.all((_centroids(mech.mesh) > 0.25) & (_centroids(mech.mesh) < 0.75), axis=0))
+    assert np.allclose(ql[inner], np.einsum("i,icq->cq", b, xq)[inner], atol=1e-12)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_fe_point_values_of_an_exactly_represented_displacement(order):
+    mech = GelMechanics(box([1.0, 1.0, 1.0], 2), GEL, F0=[2.0, 2.0, 2.5], order=order)
+    x = mech.sbasis.doflocs
+    c = 0.1 if order == 2 else 0.0
+    # u = (0.05 y + c x^2, 0.02 z, -0.03 x): F' = I + grad u, F = F' F0
+    disp = np.stack([0.05 * x[1] + c * x[0] ** 2, 0.02 * x[2], -0.03 * x[0]], axis=1).ravel()
+    pts = np.array([[0.3, 0.7, 0.2], [0.5, 0.5, 0.5], [1.0, 0.0, 1.0]])  # inside, shared corner, outer corner
+    at = mech.point_values(pts)
+    for p, J in zip(pts, at.J(disp)):
+        Fp = np.eye(3) + np.array([[2 * c * p[0], 0.05, 0.0], [0.0, 0.0, 0.02], [-0.03, 0.0, 0.0]])
+        assert J == pytest.approx(np.linalg.det(Fp @ np.diag([2.0, 2.0, 2.5])), rel=1e-12)
+    u_pts = at.displacement(disp)
+    assert u_pts[:, 0] == pytest.approx(0.05 * pts[:, 1] + c * pts[:, 0] ** 2, abs=1e-12)
