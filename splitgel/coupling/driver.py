@@ -4,7 +4,7 @@ One time step ``n -> n+1`` of size ``dt`` (tbar):
 
 1. heat (if built): ``T^{n+1}`` from implicit Euler with the gel's current J;
 2. solvent (if built): fixed-stress iterations ``k = 0, 1, ...``
-   (Kim, Tchelepi & Juanes 2011; MODEL.md section 6)::
+   (Kim, Tchelepi & Juanes 2011; docs/model.md sections 6 and 10)::
 
        (c/J0) (mu^{k+1} - mu^k)/dt + (J'^k - J'^n)/dt = Div0(M^k Grad0 mu^{k+1})
        u^{k+1} = mechanics(mu^{k+1}, T^{n+1})
@@ -494,7 +494,7 @@ class OperatorSplit:
                                                                      "value": float(J[cell])})
 
     def _thermal_rate(self, state, T_new, dt):
-        """Rate of J' the temperature change drives at fixed (mu, Ibar, sigma_m) (MODEL.md 7b); None without heat.
+        """Rate of J' the temperature change drives at fixed (mu, Ibar, sigma_m) (docs/model.md section 7b); None without heat.
 
         ``dt`` is the effective step over which the storage changes (``dt_eff``).
         """

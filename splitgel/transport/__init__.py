@@ -4,8 +4,8 @@ This package is the only place in splitgel that imports FiPy (lazily, see
 :mod:`splitgel.transport._fipy`).  Operators take and return plain numpy per-cell
 arrays, cell ``k`` being mesh element ``k``:
 
-- :class:`SolventTransport` -- fixed-stress solvent transport (MODEL.md section 6);
-- :class:`HeatTransport` -- heat conduction, method 2 (MODEL.md section 7);
+- :class:`SolventTransport` -- fixed-stress solvent transport (docs/model.md section 6);
+- :class:`HeatTransport` -- heat conduction, method 2 (docs/model.md section 7);
 - :func:`fipy_mesh`, :func:`face_mask`, :class:`MeshView` -- the mesh bridge;
 - :func:`cell_means`, :func:`to_quadrature` -- field transfer to/from quadrature points.
 """

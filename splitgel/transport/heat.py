@@ -1,4 +1,4 @@
-"""Heat conduction in the mesh state (method 2, MODEL.md section 7).
+"""Heat conduction in the mesh state (method 2, paper Eqs. 45-46 and 61-63; docs/model.md section 7).
 
 Physical form, pulled back to the mesh state:
 ``J' rho_m c_m dT/dt = Div0( J' k_m C'^{-1} Grad0 T )``.  With mesh coordinates

@@ -1,4 +1,4 @@
-"""Solvent transport in the mesh state, fixed-stress form (MODEL.md section 6).
+"""Solvent transport in the mesh state, fixed-stress form (paper Eqs. 39-44; docs/model.md section 6).
 
 Nondimensional: lengths in mesh units, time ``tbar = D t / L^2``, so
 
@@ -13,7 +13,7 @@ One fixed-stress iteration ``k`` of the step ``n -> n+1`` solves for ``mu^{k+1}`
 
 with ``c = dJ/dmu`` at fixed (Ibar, sigma_m) (the caller's ``law.capacity``), ``J'^k``
 the mechanics' actual J' after iteration ``k`` and ``r`` an optional extra rate (e.g.
-the thermal term of MODEL.md 7b, see :meth:`SolventTransport.solve`).  When the loop has
+the thermal term of docs/model.md section 7b, see :meth:`SolventTransport.solve`).  When the loop has
 converged (``mu^{k+1} = mu^k``) the discrete balance holds with the actual J':
 ``content(J'^k) - content(J'^n) = dt * inflow`` to solver tolerance.
 """
