@@ -1,4 +1,4 @@
-"""The heat-vs-diffusion timescale comparison on the cube (MODEL.md section 8).
+"""The heat-vs-diffusion timescale comparison on the cube (docs/model.md section 8).
 
 A unit cube free-swollen at 303 K is put into a 283 K bath.  Three runs of one
 symmetric eighth: method 1 (heat instantaneous, diffusion-driven), method 2

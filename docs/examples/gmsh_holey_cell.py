@@ -1,6 +1,6 @@
 """Worked example: the holey-film unit cell meshed in hexahedra by Gmsh, for splitgel.
 
-The cell of MODEL.md section 8 (Fig. 13): a 3 x 3 square with quarter holes of radius 1
+The cell of docs/model.md section 8 (Fig. 13): a 3 x 3 square with quarter holes of radius 1
 at its four corners, 1 thick.  Hexahedra come from a 2-D mesh recombined into quads and
 extruded in layers; every face splitgel will refer to is a named physical group, and so
 is the volume (once any physical group exists, Gmsh saves only elements that are in one).

@@ -1,4 +1,4 @@
-"""Analytic homogeneous equilibria (MODEL.md section 5): free, uniaxial, layer.
+"""Analytic homogeneous equilibria (docs/model.md section 5): free, uniaxial, layer.
 
 Examples
 --------

@@ -1,4 +1,4 @@
-"""One engine for every homogeneous equilibrium of MODEL.md section 5.
+"""One engine for every homogeneous equilibrium of docs/model.md section 5.
 
 Each case (free swelling, uniaxial constraint, constrained layer) reduces to a
 scalar relation between the swelling ratio ``J`` and the temperature at a given

@@ -1,4 +1,4 @@
-"""The three homogeneous equilibria of MODEL.md section 5.
+"""The three homogeneous equilibria of docs/model.md section 5.
 
 Each case fixes the deformation path and so the network's contribution ``e(J)``
 to the chemical potential, ``mu = e(J) + m1(J, T)``:

@@ -1,4 +1,7 @@
-"""The gel's constitutive law as pure vectorised functions (MODEL.md sections 2, 3, 6, 7b).
+"""The gel's constitutive law as pure vectorised functions (docs/model.md sections 2, 3, 6, 7b).
+
+Each function names the paper's equation it implements (Ding et al. 2016, "Eq. n");
+the ones without a number are derived in docs/model.md.
 
 Every function takes stacked deformation gradients ``F`` of shape ``(3, 3, ...)``
 (the trailing axes are anything: elements, quadrature points), the normalised
@@ -51,7 +54,7 @@ def kinematics(F):
 
 
 def m1(J, T, gel: Gel):
-    """Mixing part of the chemical potential, ``d(w_mix)/dJ``.
+    """Mixing part of the chemical potential, ``d(w_mix)/dJ`` (the bracket of paper Eq. 21).
 
     ``ln(1 - 1/J) + 1/J + (chi0 - chi1)/J^2 + 2 chi1/J^3``; tends to -inf as J -> 1.
     """
@@ -61,20 +64,29 @@ def m1(J, T, gel: Gel):
 
 
 def m2(J, T, gel: Gel):
-    """``d m1 / dJ = 1/(J^2 (J-1)) - 2 (chi0 - chi1)/J^3 - 6 chi1/J^4``."""
+    """``d m1 / dJ = 1/(J^2 (J-1)) - 2 (chi0 - chi1)/J^3 - 6 chi1/J^4`` (docs/model.md section 2)."""
     J = np.asarray(J, dtype=float)
     c0, c1 = gel.chi0(T), gel.chi1(T)
     return 1.0 / (J**2 * (J - 1.0)) - 2.0 * (c0 - c1) / J**3 - 6.0 * c1 / J**4
 
 
 def dm1_dT(J, gel: Gel):
-    """``d m1 / dT`` at fixed J: ``(B0 - B1)/J^2 + 2 B1/J^3``."""
+    """``d m1 / dT`` at fixed J: ``(B0 - B1)/J^2 + 2 B1/J^3`` (docs/model.md section 2)."""
     J = np.asarray(J, dtype=float)
     return (gel.B0 - gel.B1) / J**2 + 2.0 * gel.B1 / J**3
 
 
 def energy(F, mu, T, gel: Gel):
-    """Free energy per dry volume ``w(F, mu, T)`` in kT/nu (network + mixing - mu (J-1))."""
+    """Free energy per dry volume ``w(F, mu, T)`` in kT/nu (network + mixing - mu (J-1)).
+
+    Network part paper Eq. 17, mixing part Eq. 18 with chi of Eq. 19 and ``nu C = J - 1``
+    (Eq. 14); docs/model.md section 2:
+
+    .. math::
+
+        w = \\frac{N\\nu}{2}(I - 3 - 2\\ln J) + (J-1)\\ln\\frac{J-1}{J}
+            + \\chi_0\\frac{J-1}{J} + \\chi_1\\frac{J-1}{J^2} - \\mu (J-1)
+    """
     I, J = np.einsum("ij...,ij...->...", F, F), det(F)
     c0, c1 = gel.chi0(T), gel.chi1(T)
     stretching = 0.5 * gel.Nv * (I - 3.0 - 2.0 * np.log(J))
@@ -83,7 +95,7 @@ def energy(F, mu, T, gel: Gel):
 
 
 def nominal_stress(F, mu, T, gel: Gel):
-    """First Piola stress ``S = Nv (F - H) + J (m1 - mu) H``."""
+    """First Piola stress ``S = Nv (F - H) + J (m1 - mu) H`` (paper Eqs. 21-22)."""
     _, J, H = kinematics(F)
     g1 = m1(J, T, gel) - mu
     return gel.Nv * (F - H) + (J * g1) * H
@@ -99,7 +111,7 @@ def cauchy_stress(F, mu, T, gel: Gel):
 
 
 def tangent(F, mu, T, gel: Gel):
-    """``A_iKjL = dS_iK / dF_jL``, shape ``(3, 3, 3, 3, ...)``.
+    """``A_iKjL = dS_iK / dF_jL``, shape ``(3, 3, 3, 3, ...)`` (not in the paper; docs/model.md section 3).
 
     ``Nv d_ij d_KL + (Nv - J g1) H_iL H_jK + J (g1 + J m2) H_iK H_jL``, ``g1 = m1 - mu``.
     """
@@ -114,13 +126,13 @@ def tangent(F, mu, T, gel: Gel):
 
 
 def mean_stress(F, mu, T, gel: Gel):
-    """``sigma_m = tr(sigma)/3 = Nv/(3J) (I - 3) + m1 - mu``."""
+    """``sigma_m = tr(sigma)/3 = Nv/(3J) (I - 3) + m1 - mu`` (paper Eq. 26 solved for sigma_m)."""
     I, J = np.einsum("ij...,ij...->...", F, F), det(F)
     return gel.Nv / (3.0 * J) * (I - 3.0) + m1(J, T, gel) - mu
 
 
 def von_mises(F, mu, T, gel: Gel):
-    """Von Mises equivalent of the true stress (kT/nu)."""
+    """Von Mises equivalent of the true stress of paper Eq. 25 (kT/nu)."""
     s = cauchy_stress(F, mu, T, gel)
     tr = s[0, 0] + s[1, 1] + s[2, 2]
     dev = s - tr / 3.0 * np.eye(3).reshape((3, 3) + (1,) * (F.ndim - 2))
@@ -128,7 +140,7 @@ def von_mises(F, mu, T, gel: Gel):
 
 
 def isochoric_invariant(F):
-    """``Ibar = I J^(-2/3)``."""
+    """``Ibar = I J^(-2/3)`` (defined with paper Eq. 42)."""
     I, J = np.einsum("ij...,ij...->...", F, F), det(F)
     return I * J ** (-2.0 / 3.0)
 
@@ -143,13 +155,13 @@ def local_mu(J, Ibar, sigma_m, T, gel: Gel):
 
 
 def dmu_dJ(J, Ibar, T, gel: Gel):
-    """``d mu/dJ`` at fixed (Ibar, sigma_m): ``m2 + Nv/J^2 - Nv Ibar / (9 J^(4/3))``."""
+    """``d mu/dJ`` at fixed (Ibar, sigma_m): ``m2 + Nv/J^2 - Nv Ibar / (9 J^(4/3))`` (from paper Eq. 42)."""
     J = np.asarray(J, dtype=float)
     return m2(J, T, gel) + gel.Nv / J**2 - gel.Nv * Ibar / (9.0 * J ** (4.0 / 3.0))
 
 
 def capacity(J, Ibar, T, gel: Gel):
-    """Fixed-stress capacity ``dJ/dmu`` at fixed (Ibar, sigma_m) (paper Eqs. 52-53).
+    """Fixed-stress capacity ``dJ/dmu`` at fixed (Ibar, sigma_m) (paper Eq. 52; docs/model.md section 6).
 
     Negative where the local relation is unstable (inside the spinodal).
     """
@@ -157,16 +169,16 @@ def capacity(J, Ibar, T, gel: Gel):
 
 
 def dJ_dIbar(J, Ibar, T, gel: Gel):
-    """``dJ/dIbar = -(Nv / (3 J^(1/3))) dJ/dmu`` at fixed (mu, sigma_m)."""
+    """``dJ/dIbar = -(Nv / (3 J^(1/3))) dJ/dmu`` at fixed (mu, sigma_m) (paper Eq. 53)."""
     J = np.asarray(J, dtype=float)
     return -(gel.Nv / (3.0 * J ** (1.0 / 3.0))) * capacity(J, Ibar, T, gel)
 
 
 def dJ_dsigma_m(J, Ibar, T, gel: Gel):
-    """``dJ/dsigma_m = dJ/dmu`` at fixed (mu, Ibar)."""
+    """``dJ/dsigma_m = dJ/dmu`` at fixed (mu, Ibar) (paper Eq. 52)."""
     return capacity(J, Ibar, T, gel)
 
 
 def dJ_dT(J, Ibar, T, gel: Gel):
-    """``dJ/dT`` at fixed (mu, Ibar, sigma_m) (MODEL.md section 7b)."""
+    """``dJ/dT`` at fixed (mu, Ibar, sigma_m) (not in the paper; docs/model.md section 7b)."""
     return -dm1_dT(J, gel) * capacity(J, Ibar, T, gel)

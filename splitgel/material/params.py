@@ -1,8 +1,8 @@
 """Gel parameters: crosslink density, diffusivity and the chi(T, phi) fit.
 
 chi(T, phi) = chi0(T) + chi1(T) phi with chi0 = A0 + B0 T and chi1 = A1 + B1 T
-(PNIPAM, Afroze et al. 2000).  Every quantity is normalised as in MODEL.md
-section 1: stresses by kT/nu, chemical potentials by kT, ``Nv = N nu``.
+(paper Eq. 19; PNIPAM values of Afroze et al. 2000, paper Eq. 38).  Every quantity is normalised as in
+docs/model.md section 1: stresses by kT/nu, chemical potentials by kT, ``Nv = N nu``.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 #: PNIPAM chi fit of Afroze et al. (2000); B0 and B1 in 1/K.
 PNIPAM_CHI = {"A0": -12.947, "B0": 0.04496, "A1": 17.92, "B1": -0.0569}
 
-#: Named gels of the paper (MODEL.md section 8): NIPA:SA ratio, Nv, D in m^2/s.
+#: Named gels of the paper (docs/model.md section 8): NIPA:SA ratio, Nv, D in m^2/s.
 PRESETS = {
     "B07": {"Nv": 0.003, "D": 7e-8},
     "B03": {"Nv": 0.01, "D": 1.2e-8},
