@@ -543,8 +543,8 @@ def validate(names=None, out="validation-report", *, quick: bool = False, folder
     quick : bool
         Small versions of each case.
     folder : str or path-like, optional
-        Where the case files are (default ``$SPLITGEL_VALIDATION_DIR``, ``./validation``
-        or the checkout's).
+        Where the case files are (default ``$SPLITGEL_VALIDATION_DIR``, else the cases
+        shipped with the package; the current directory is never searched).
 
     Returns
     -------

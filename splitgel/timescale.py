@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import logging
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -24,13 +23,11 @@ RUNS = (("method 1", "cube_method1.toml"), ("method 2", "cube_method2.toml"), ("
 
 
 def embedded_scene(name: str, overrides=()):
-    """A scene shipped with the package (``splitgel/scenes``), resolved."""
-    import tomllib
+    """The shipped scene ``studies/<name>`` (:mod:`splitgel.shipped`), resolved with ``overrides``."""
+    from .scene import load_scene
+    from .shipped import scene_path
 
-    from .scene import resolve
-
-    text = resources.files("splitgel.scenes").joinpath(name).read_text()
-    return resolve(tomllib.loads(text), list(overrides))
+    return load_scene(scene_path(name), list(overrides))
 
 
 def swelling_time(tbar, stretch, s0, s_inf, tol=0.01):

@@ -45,10 +45,22 @@ def test_validate_list_runs_no_code_from_the_folder(tmp_path, monkeypatch, capsy
                                     f'open({str(marker)!r}, "w").write("x")\n'
                                     f'def run(out, quick=False):\n    pass\n')
     monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("SPLITGEL_VALIDATION_DIR", raising=False)
+    # a validation/ in the current directory is not the shipped one: never looked at
     assert main(["validate", "list"]) == 0
+    out = capsys.readouterr().out
+    assert "evil" not in out and "layer_vs_reference" in out
+    # asked for by name it is listed, from the file's text alone
+    assert main(["validate", "list", "--dir", str(folder)]) == 0
     out = capsys.readouterr().out
     assert "evil" in out and "lists fine" in out
     assert not marker.exists()
+
+
+def test_validate_dir_that_does_not_exist_is_one_line(tmp_path, capsys):
+    assert main(["validate", "list", "--dir", str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nowhere" in err
 
 
 def test_transient_failure_is_reported_on_stderr(tmp_path, capsys):

@@ -11,13 +11,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("name", [n for _, n in RUNS])
-def test_embedded_scenes_are_the_studies_scenes(name):
-    """The demo's defaults ship inside the package; they must not drift from studies/."""
-    from importlib import resources
+def test_the_demo_reads_the_studies_scenes(name):
+    """The demo's scenes are studies/<name>, the one copy, with the demo's overrides on top."""
+    from splitgel.scene import load_scene
 
-    shipped = resources.files("splitgel.scenes").joinpath(name).read_text()
-    assert shipped == (ROOT / "studies" / name).read_text()
-    assert embedded_scene(name)["scene"]["name"] == name.removesuffix(".toml")
+    sets = ["mesh.cells=[2, 2, 2]", "mesh.order=1"]
+    assert embedded_scene(name, sets) == load_scene(ROOT / "studies" / name, sets)
+    assert embedded_scene(name, sets)["mesh"]["cells"] == [2, 2, 2]
 
 
 def test_swelling_time_interpolates_the_tolerance_crossing():

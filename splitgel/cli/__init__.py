@@ -1,4 +1,4 @@
-"""The ``splitgel`` command line: ``run``, ``equilibrium``, ``validate``, ``demo``.
+"""The ``splitgel`` command line: ``run``, ``equilibrium``, ``validate``, ``demo``, ``scenes``.
 
 Exit codes: 0 done, 1 numerical failure (message says where and why), 2 bad input
 (one line on stderr, no traceback).
@@ -20,6 +20,7 @@ COMMANDS = {
     "equilibrium": "equilibrium",
     "validate": "validate",
     "demo": "demo",
+    "scenes": "scenes",
 }
 
 

@@ -7,7 +7,8 @@ def add_parser(sub):
     p = sub.add_parser("validate", help="run validation cases; report error against run time")
     p.add_argument("names", nargs="*", help="cases to run (default: all); 'list' lists them")
     p.add_argument("--out", default="validation-report", help="report directory")
-    p.add_argument("--dir", default=None, help="folder holding the validation cases")
+    p.add_argument("--dir", default=None,
+                   help="folder holding the validation cases (default: the ones shipped with splitgel)")
     p.add_argument("--quick", action="store_true", help="small versions of each case")
     return p
 

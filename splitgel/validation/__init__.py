@@ -1,10 +1,12 @@
 """Discovery of validation cases.
 
-A case is a module ``validation/<name>.py`` (top level of the checkout) with
-``NAME``, ``DESCRIPTION`` and ``run(out: Path, quick: bool = False) -> Report``
-(:class:`splitgel.report.Report`).  The folder is ``--dir``, else
-``$SPLITGEL_VALIDATION_DIR``, else ``./validation``, else the checkout the
-package was installed from.
+A case is a module ``validation/<name>.py`` with ``NAME``, ``DESCRIPTION`` and
+``run(out: Path, quick: bool = False) -> Report`` (:class:`splitgel.report.Report`).
+The cases ship with the package (:func:`splitgel.shipped.validation_dir`: the wheel's
+copy, or the checkout's ``validation/`` for an editable install), so
+``splitgel validate`` works from any folder.  Another folder is used only when asked
+for by name, with ``--dir`` or ``$SPLITGEL_VALIDATION_DIR``; the current directory is
+never searched, so a stray ``validation/`` folder there is never imported.
 """
 
 from __future__ import annotations
@@ -15,15 +17,24 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
+from ..shipped import validation_dir as shipped_validation_dir
 
 
 def validation_dir(explicit: str | None = None) -> Path:
-    candidates = [explicit, os.environ.get("SPLITGEL_VALIDATION_DIR"), "validation",
-                  Path(__file__).resolve().parents[2] / "validation"]
-    for c in candidates:
-        if c and Path(c).is_dir():
-            return Path(c)
-    raise InputError("no validation folder found: run from a splitgel checkout or pass --dir")
+    """The folder of validation cases: ``explicit``, else ``$SPLITGEL_VALIDATION_DIR``, else the shipped one.
+
+    Raises
+    ------
+    InputError
+        If the folder asked for does not exist, or the installation ships none.
+    """
+    chosen = explicit or os.environ.get("SPLITGEL_VALIDATION_DIR")
+    if chosen:
+        if not Path(chosen).is_dir():
+            where = "--dir" if explicit else "$SPLITGEL_VALIDATION_DIR"
+            raise InputError(f"validation folder {chosen} ({where}) does not exist")
+        return Path(chosen)
+    return shipped_validation_dir()
 
 
 def _case_files(folder: Path) -> list[Path]:

@@ -1,1 +1,0 @@
-"""Scenes shipped with the package (the demo's defaults); copies of studies/cube_*.toml."""
