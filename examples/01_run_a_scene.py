@@ -20,22 +20,23 @@
 
 # %%
 import os
-from importlib.resources import files
 
 import splitgel
 from splitgel.equilibrium import free_swelling
 from splitgel.scene import gel_of
+from splitgel.shipped import scene_path
 
 SMALL = os.environ.get("SPLITGEL_EXAMPLES_SMALL") == "1"
 OUT = os.environ.get("SPLITGEL_EXAMPLES_OUT", "runs/examples")
 
 # %% [markdown]
 # Scenes are TOML files over documented defaults; any key can be overridden by its dotted
-# path.  The shipped scenes are in the package (`splitgel.scenes`) and in `studies/`.
+# path.  `scene_path` finds a shipped scene (`studies/<name>.toml`) from any folder;
+# `splitgel scenes copy NAME DIR` puts one where you can edit it.
 
 # %%
 size = {"mesh.cells": [2, 2, 2], "mesh.order": 1, "time.end": 0.02} if SMALL else {"mesh.cells": [4, 4, 4]}
-scene = splitgel.load_scene(files("splitgel.scenes") / "cube_method2.toml", size)
+scene = splitgel.load_scene(scene_path("cube_method2"), size)
 print(scene["material"]["Nv"], scene["bath"]["T"], scene["time"]["end"])
 
 # %%

@@ -20,19 +20,19 @@
 
 # %%
 import os
-from importlib.resources import files
 
 import numpy as np
 
 import splitgel
 from splitgel.equilibrium import free_swelling
 from splitgel.scene import gel_of
+from splitgel.shipped import scene_path
 
 SMALL = os.environ.get("SPLITGEL_EXAMPLES_SMALL") == "1"
 
 # %%
 size = {"mesh.cells": [2, 2, 2], "mesh.order": 1} if SMALL else {"mesh.cells": [4, 4, 4]}
-scene = splitgel.load_scene(files("splitgel.scenes") / "cube_method1.toml", size)
+scene = splitgel.load_scene(scene_path("cube_method1"), size)
 gel = gel_of(scene)
 final = max(s.stretch for s in free_swelling(gel).states_at(scene["bath"]["T"]))
 
