@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 SIDE, RADIUS, THICK = 3.0, 1.0, 1.0
-#: holey film unit cell (MODEL.md section 8, Fig. 13): quarter holes at the four corners
+#: holey film unit cell (docs/model.md section 8, Fig. 13): quarter holes at the four corners
 HOLEY_AREA = SIDE**2 - math.pi * RADIUS**2
 #: the transfinite block's base: a trapezoid (polygonal, so its volume is exact)
 TRAPEZOID = [(0.0, 0.0), (3.0, 0.0), (2.4, 1.0), (0.6, 1.2)]

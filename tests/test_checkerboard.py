@@ -1,7 +1,7 @@
-"""Cell-constant mu with Q1 displacements right after the bath jump (MODEL.md section 6).
+"""Cell-constant mu with Q1 displacements right after the bath jump (docs/model.md section 6).
 
 Just after t = 0 the gel responds as if incompressible, the saddle-point limit in
-which equal-order u-p pairs oscillate.  MODEL.md warns that Q1 with cell-constant mu
+which equal-order u-p pairs oscillate.  docs/model.md (section 6) warns that Q1 with cell-constant mu
 is not inf-sup stable and may show a checkerboard mu at small steps.  This measures
 the amplitude of the (-1)^(i+j) mode of the mu field on a plane-strain block after
 steps of 1e-6..1e-5 tbar, for Q1 and for the stable Q2 pair.

@@ -1,4 +1,4 @@
-"""Homogeneous equilibria against MODEL.md's checked values and the material law.
+"""Homogeneous equilibria against docs/model.md's checked values (section 5) and the material law.
 
 The engine works with the explicit curve T(J) = (mu - a(J))/b(J); every check here
 goes back to ``splitgel.material.law`` (stresses of F = diag(...), m1, m2) or to
@@ -30,7 +30,7 @@ def F_of(state, case, lam0=None):
     return np.diag(d).reshape(3, 3, 1)
 
 
-# --- checked values (MODEL.md section 5) -------------------------------------------
+# --- checked values (docs/model.md section 5) -------------------------------------------
 
 @pytest.mark.parametrize("T,stretch", [(303.0, 2.200703), (283.0, 3.067311)])
 def test_free_swelling_stretch(T, stretch):
@@ -133,7 +133,7 @@ def test_branch_count_changes_at_turning_points(case, lam0):
 
 
 def test_turning_points_to_high_precision():
-    """Solve mu = 0, dmu/dJ = 0 for (J, T) in 30-digit arithmetic from the MODEL.md formulas."""
+    """Solve mu = 0, dmu/dJ = 0 for (J, T) in 30-digit arithmetic from the docs/model.md formulas."""
     mp = pytest.importorskip("mpmath")
     mp.mp.dps = 30
     g = GEL

@@ -38,7 +38,7 @@ def test_uniaxial_heating_matches_analytic_and_stops_at_fold(lam0):
 def test_uniaxial_lam0_2_at_310K_checked_values():
     pts, stop, _ = fo.fem_path(GEL, "uniaxial", 310.0, [310.0, 309.0], cells=1, lam0=2.0)
     assert stop is None and [p["T"] for p in pts] == [310.0, 309.0]
-    assert pts[0]["lateral"] == pytest.approx(0.817915, rel=1e-6)  # MODEL.md section 5
+    assert pts[0]["lateral"] == pytest.approx(0.817915, rel=1e-6)  # docs/model.md section 5
     assert pts[0]["s33"] == pytest.approx(0.024896, rel=1e-4)
     s = uniaxial(GEL, 2.0).states_at(309.0)[0]
     assert pts[1]["lateral"] == pytest.approx(s.extra["lateral_stretch"], rel=1e-6)

@@ -77,7 +77,7 @@ def test_m2_is_derivative_of_m1():
 
 
 def test_capacity_closed_forms_agree():
-    """MODEL.md gives dJ/dmu twice: as a polynomial ratio and as 1/(m2 + ...)."""
+    """docs/model.md (section 6) gives dJ/dmu twice: as a polynomial ratio and as 1/(m2 + ...)."""
     J = np.linspace(1.1, 30, 50)[:, None]
     Ibar = np.array([3.0, 3.2, 4.5])[None, :]
     T = 297.0
@@ -117,7 +117,7 @@ def test_capacity_and_couplings_against_finite_differences_of_local_relation(T):
 
 
 def test_stress_free_at_free_swelling_equilibrium():
-    """At the free-swelling state of MODEL.md section 5 (303 K, mu = 0) S vanishes."""
+    """At the free-swelling state of docs/model.md section 5 (303 K, mu = 0) S vanishes."""
     lam = 2.200703
     F = lam * np.eye(3)[:, :, None]
     S = law.nominal_stress(F, 0.0, 303.0, GEL)

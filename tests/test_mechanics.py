@@ -1,6 +1,6 @@
 """Finite-element mechanics against analytic homogeneous states and finite differences.
 
-The analytic references are solved here with brentq from MODEL.md section 5, not
+The analytic references are solved here with brentq from docs/model.md section 5, not
 taken from splitgel.equilibrium, so that the two checks are independent.
 """
 

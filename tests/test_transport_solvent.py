@@ -33,7 +33,7 @@ def test_manufactured_solution_second_order(dim, ns, tensor):
 
 
 def _J_free(mu, T, gel, J):
-    """Free-swelling local equilibrium J(mu) (MODEL.md Eq. 54) by Newton with law.capacity."""
+    """Free-swelling local equilibrium J(mu) (paper Eq. 54, docs/model.md section 5) by Newton with law.capacity."""
     J = np.array(J, dtype=float)
     for _ in range(80):
         f = law.local_mu(J, 3.0, 0.0, T, gel) - mu
