@@ -1,6 +1,6 @@
 """Figs. 3-5 with the finite-element paths drawn over the analytic curves, and the UHYPER contrast.
 
-Maths checked (MODEL.md sections 5 and 8, Nv = 0.01, PNIPAM chi, mu = 0):
+Maths checked (docs/model.md sections 5 and 8, Nv = 0.01, PNIPAM chi, mu = 0):
 
 - Free swelling, ``F = l 1``: ``mu = Nv/J (J^(2/3) - 1) + m1(J, T) = 0`` (Eq. 54).  A
   homogeneous FEM block (one symmetric eighth) drawn in the analytic free state at the

@@ -2,7 +2,7 @@
 
 Checks Eq. 54 of the paper, ``mu = Nv/J (J^(2/3) - 1) + m1(J, T) = 0`` for the B03 gel
 (Nv = 0.01, PNIPAM chi), traced as the explicit curve ``T(J) = (mu - a(J))/b(J)``
-(MODEL.md section 5): stable where ``dmu/dJ|_T > 0``, folds where ``dT/dJ = 0``.
+(docs/model.md section 5): stable where ``dmu/dJ|_T > 0``, folds where ``dT/dJ = 0``.
 Expected: stretch 2.200703 at 303 K, 3.067311 at 283 K; folds (J, T) =
 (1.758277, 304.7377 K) and (4.055781, 305.8051 K).  The FEM loading from either end
 (the paper's markers) stops at these folds; only the analytic curve is drawn here.

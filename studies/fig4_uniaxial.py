@@ -1,7 +1,7 @@
 """Fig. 4: swelling under a uniaxial constraint, lam0 = 1 and lam0 = 2 (all branches).
 
 Checks Eq. 56, ``mu = Nv/J (l^2 - 1) + m1(J, T) = 0`` with ``J = l^2 lam0`` (l3 = lam0
-held, lateral faces free), for Nv = 0.01.  Expected (MODEL.md section 5): lam0 = 1 at
+held, lateral faces free), for Nv = 0.01.  Expected (docs/model.md section 5): lam0 = 1 at
 283 K lateral stretch 3.972486; lam0 = 2 at 310 K lateral stretch 0.817915 (the network
 is held stretched along 3 and contracts laterally below its dry size).  Both curves have
 an unstable branch between two folds: UHYPER-style isotropic references cannot follow

@@ -3,7 +3,7 @@
 The driver (:mod:`splitgel.coupling.driver`) talks to mechanics, solvent and heat only
 through the protocols of :mod:`splitgel.coupling.ports`.  Here those are played by
 
-* ``ToyMechanics``: the exact local free-swelling relation per cell (MODEL.md Eq. 54),
+* ``ToyMechanics``: the exact local free-swelling relation per cell (docs/model.md Eq. 54),
   ``mu = Nv/J (J^(2/3) - 1) + m1(J, T)``, solved by Newton on the swollen branch;
   ``u`` is the array of J, the gel is isotropic (Ibar = 3, sigma_m = 0);
 * ``ToySolvent``: a 1-D cell-centred finite-volume solvent balance on [0, 1], no flux at
@@ -36,7 +36,7 @@ from splitgel.material import Gel, law
 
 GEL = Gel(Nv=0.01)
 T_HOT, T_COLD = 303.0, 283.0
-STRETCH_303, STRETCH_283 = 2.200703, 3.067311          # MODEL.md section 5, checked values
+STRETCH_303, STRETCH_283 = 2.200703, 3.067311          # docs/model.md section 5, checked values
 J0 = STRETCH_303**3                                   # the mesh state: free swelling at 303 K, mu = 0
 
 
@@ -495,7 +495,7 @@ def test_heat_driven_mechanics_follows_local_temperature():
     assert np.allclose(st.fields["J"] ** (1 / 3), STRETCH_283, atol=1e-5)
 
 
-# --- both at once (MODEL.md 7b) ----------------------------------------------------------
+# --- both at once (docs/model.md 7b) ----------------------------------------------------------
 
 def both_at_once(n, ctl, T_start, T_end, mech=None):
     """The gel in equilibrium at T_start (mu = 0); bath at T_end, mu = 0."""

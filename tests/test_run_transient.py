@@ -30,7 +30,7 @@ def test_method2_cube_reaches_the_analytic_283K_state(tmp_path):
     assert run("cube_method2.toml", tmp_path) == 0
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["status"] == "ok" and "equilibrium" in s["message"]
-    # free-swelling stretch at 283 K, Nv = 0.01 (MODEL.md section 5); the stop leaves T within
+    # free-swelling stretch at 283 K, Nv = 0.01 (docs/model.md section 5); the stop leaves T within
     # stop_tol x 20 K = 2e-4 K of the bath, i.e. up to 5e-6 in stretch (d lambda/dT ~ 0.023 / K)
     for p in "ABCD":
         assert s["probes"][p]["stretch"] == pytest.approx(3.067311, abs=5e-6)

@@ -7,7 +7,7 @@ step), the driver's timings by phase (``totals`` of summary.json: transport, mec
 assembly, mechanics solve), peak RSS of this process (``resource.getrusage``; a maximum
 over the whole process, so over all sizes run so far), the solvent ledger's mass_error
 and the final stretch of point D (cube centre) against the analytic free-swelling stretch
-at 283 K, 3.067311 (MODEL.md section 5).  ``error`` = |D - 3.067311| / 3.067311.
+at 283 K, 3.067311 (docs/model.md section 5).  ``error`` = |D - 3.067311| / 3.067311.
 
 The machine is shared: CPU time (``time.process_time``) is the steadier measure.
 """

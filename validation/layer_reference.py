@@ -7,15 +7,15 @@ mesh (initial) state, the initial thickness is the L of tbar.  Through the
 thickness nothing varies but Z, so:
 
 * mechanical equilibrium with a traction-free top and no body force gives
-  sigma_33 = 0 everywhere, hence the *local* layer relation (MODEL.md section 5)
+  sigma_33 = 0 everywhere, hence the *local* layer relation (docs/model.md section 5)
   ``mu = Nv/J (l3^2 - 1) + m1(J, T)``, ``J = l0^2 l3``;
 * with ``J' = J/J0 = l3/l0`` and ``C'^{-1}_33 = 1/J'^2`` the pulled-back mass
-  balance (MODEL.md section 6) is, in tbar,
+  balance (docs/model.md section 6) is, in tbar,
 
       dJ'/dtbar = d/dZ( (J-1)/(J J') dmu/dZ ),   mu(Z = 1) = mu_bath,  no flux at Z = 0;
 
 * method 2 (mu = 0 everywhere): J = J_layer(T) pointwise and the heat balance
-  (MODEL.md section 7) ``J' rho_m c_m dT/dtbar = d/dZ( (k_m / D) / J' dT/dZ )``.
+  (docs/model.md section 7) ``J' rho_m c_m dT/dtbar = d/dZ( (k_m / D) / J' dT/dZ )``.
 
 Both are solved by the method of lines: cell-centred finite volumes in Z,
 implicit stiff integration (scipy BDF) with a banded Jacobian and tight

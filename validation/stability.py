@@ -5,7 +5,7 @@ Every case is an ordinary scene (a study scene plus ``--set`` overrides) run thr
 ends the way its row says it should:
 
 * ``equilibrium``: the run stops at equilibrium and every probe's stretch J^(1/3) is within
-  ``tol`` of the analytic homogeneous state (MODEL.md section 5, computed with
+  ``tol`` of the analytic homogeneous state (docs/model.md section 5, computed with
   :func:`splitgel.equilibrium.free_swelling` at the bath T and mu);
 * ``end``: the run reaches ``time.end`` (short windows), with mu/T inside the bounds set by
   the initial and bath values (maximum principle);

@@ -13,7 +13,7 @@ within it the path is smooth down to 283 K (4 Newton iterations in all).  The ex
 
     dS_r/dR + (S_r - S_t)/R = 0,   u(R_i) = 0,   S_r(R_o) = 0,
 
-``S_i = Nv (l_i - 1/l_i) + (J/l_i) (m1(J, T) - mu)`` (MODEL.md section 3 on a
+``S_i = Nv (l_i - 1/l_i) + (J/l_i) (m1(J, T) - mu)`` (docs/model.md section 3 on a
 diagonal F; the mesh-state Piola stress is ``S / l0^2``, a constant factor).
 The reference solves that two-point problem with ``scipy.integrate.solve_bvp``
 at tolerance 1e-10 from 2001 nodes (its self-consistency is reported: the

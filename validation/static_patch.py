@@ -2,7 +2,7 @@
 
 A linear displacement field is in every element space used, so the finite-element
 solution of a homogeneous state must be exact up to the Newton tolerance, however
-distorted the mesh.  References solve MODEL.md section 5 with brentq.
+distorted the mesh.  References solve docs/model.md section 5 with brentq.
 """
 
 from __future__ import annotations
