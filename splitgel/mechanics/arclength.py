@@ -245,7 +245,7 @@ class _Path:
         return res, lam
 
 
-def arclength(mech, start, end, param="T", mu=0.0, T=None, u0=None, ds0=0.25, ds_min=1e-6, ds_max=1.0,
+def arclength_path(mech, start, end, param="T", mu=0.0, T=None, u0=None, ds0=0.25, ds_min=1e-6, ds_max=1.0,
               target_iterations=4, max_steps=2000, max_dJ=0.25, min_cos=0.8, fold_band=0.05, fold_tol=1e-8,
               corrector_maxit=15):
     """Follow equilibria by pseudo-arc-length from ``param = start`` until it reaches ``end``.

@@ -51,25 +51,29 @@ def static_points(scene: dict, built: dict | None = None):
         The path could not be continued; its ``stopped_at`` holds the load value and mean J
         of the last converged point (None if there was none).
     """
-    from ..mechanics import ContinuationStopped, sweep
+    from ..mechanics import ContinuationStopped
 
     built = built or build_static(scene)
     mech, probe_at, points = built["mech"], built["probes"], built["points"]
     param = "T" if scene["load"]["T"] else "mu"
-    targets = scene["load"][param]
     T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
+    arc = scene["load"]["continuation"] == "arclength"
     try:
-        for value, res in sweep(mech, targets, param=param, mu=mu0, T=T0, start=T0 if param == "T" else mu0):
+        for value, res, extra in (_arclength_path if arc else _parameter_path)(scene, mech, param):
             T = value if param == "T" else T0
             mu = value if param == "mu" else mu0
             fields = mech.cell_fields(res.u, mu, T)
             row = {"t_s": 0.0, "tbar": 0.0, "dt": 0.0, "T": T, "mu": mu,
                    "volume_ratio": mech.volume_ratio(res.u), "J_mean": float(np.mean(fields["J"])),
                    "newton_iterations": res.iterations}
+            if arc:
+                # fold = 1 on the located limit points (dparam_ds = 0 there), 0 elsewhere
+                row.update({"arclength": extra["arclength"], "dparam_ds": extra["dparam_ds"],
+                            "fold": 1 if extra["kind"] == "fold" else 0})
             probes = probe_at.values(res.u, mu, T, with_mu=False, with_T=False) if points else {}
             row.update(Probes.columns(probes))
             yield {"value": value, "param": param, "u": res.u, "fields": fields, "mu": mu, "T": T,
-                   "probes": probes, "row": row, "result": res, "mech": mech}
+                   "probes": probes, "row": row, "result": res, "mech": mech, **extra}
     except ContinuationStopped as stop:
         stop.stopped_at = None
         if stop.last is not None:
@@ -78,6 +82,39 @@ def static_points(scene: dict, built: dict | None = None):
             mu = value if param == "mu" else mu0
             stop.stopped_at = {param: float(value), "J_mean": float(np.mean(mech.cell_fields(res.u, mu, T)["J"]))}
         raise
+
+
+def _parameter_path(scene, mech, param):
+    """Today's stepping through the listed load values: ``(value, NewtonResult, {})``."""
+    from ..mechanics import sweep
+
+    T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
+    for value, res in sweep(mech, scene["load"][param], param=param, mu=mu0, T=T0,
+                            start=T0 if param == "T" else mu0):
+        yield value, res, {}
+
+
+def _arclength_path(scene, mech, param):
+    """Pseudo-arc-length from ``load.<param>[0]`` to ``load.<param>[1]``: ``(value, NewtonResult, extra)``.
+
+    ``extra`` holds ``arclength``, ``dparam_ds`` and ``kind`` (``"start"``, ``"point"``,
+    ``"fold"``, ``"end"``).  A start away from the mesh state's value is first reached by
+    parameter stepping (the mesh state is an equilibrium only at ``initial``).
+    """
+    from ..mechanics import sweep
+    from ..mechanics.arclength import arclength_path
+
+    ld = scene["load"]
+    T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
+    start, end = ld[param]
+    here = T0 if param == "T" else mu0
+    u0 = None
+    if start != here:
+        for _, res in sweep(mech, [start], param=param, mu=mu0, T=T0, start=here):
+            u0 = res.u
+    for p in arclength_path(mech, start, end, param=param, mu=mu0, T=T0, u0=u0, ds0=ld["ds0"], ds_min=ld["ds_min"],
+                       ds_max=ld["ds_max"], max_steps=ld["max_steps"]):
+        yield p.value, p.result, {"arclength": p.arclength, "dparam_ds": p.dparam_ds, "kind": p.kind}
 
 
 def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
@@ -108,7 +145,8 @@ def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool 
     targets = scene["load"][param]
     steps, final, probes, status, message = 0, {}, {}, "ok", "done"
     stopped_at, ended = None, None
-    newton_its = []
+    newton_its, folds = [], []
+    arc = scene["load"]["continuation"] == "arclength"
     try:
         for point in static_points(scene, built):
             res, row, value = point["result"], point["row"], point["value"]
@@ -121,7 +159,13 @@ def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool 
                 writer.write(steps, res.u, point["fields"], point["mu"], point["T"])
             steps += 1
             final = {"volume_ratio": row["volume_ratio"], "J_mean": row["J_mean"], param: value}
-            progress.update(f"{param} = {value:.6g}  ({steps}/{len(targets)})  newton {res.iterations}")
+            if arc:
+                if point["kind"] == "fold":
+                    folds.append({param: value, "J_mean": row["J_mean"], "arclength": point["arclength"]})
+                progress.update(f"{param} = {value:.8g}  s = {point['arclength']:.4g}  ({len(folds)} folds)  "
+                                f"newton {res.iterations}")
+            else:
+                progress.update(f"{param} = {value:.6g}  ({steps}/{len(targets)})  newton {res.iterations}")
             yield point
     except ContinuationStopped as stop:
         status = "failed"
@@ -135,8 +179,9 @@ def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool 
         if writer:
             writer.close()
         rd.close()
+    extra = {"folds": folds} if arc else {}
     summary = rd.write_summary(status, message, steps, final, probes,
-                               newton_iterations=newton_its, F0=list(built["F0"]), stopped_at=stopped_at)
+                               newton_iterations=newton_its, F0=list(built["F0"]), stopped_at=stopped_at, **extra)
     _figure(rd, param, stopped_at)
     if reraise and ended is not None:
         raise ended
@@ -169,7 +214,14 @@ def _figure(rd, param, stopped_at=None):
               "layer": lambda: layer(gel, ini["lam0"], ini["mu"])}[kind]()
         lo, hi = min(h["T"].min(), ini["T"]), max(h["T"].max(), ini["T"])
         draw(ax, eq, lo - 1.0, hi + 1.0, label=f"analytic ({kind})", color="0.4")
-    ax.plot(h[param], h["J_mean"], "o", ms=4, label="FEM (mean J)")
+    if "arclength" in h:
+        # the path in arc-length order: a line shows how it turns at the folds
+        ax.plot(h[param], h["J_mean"], "o-", ms=3, lw=0.8, label="FEM arc-length path (mean J)")
+        fold = h["fold"] == 1
+        if fold.any():
+            ax.plot(h[param][fold], h["J_mean"][fold], "D", ms=6, mfc="none", label="FEM folds")
+    else:
+        ax.plot(h[param], h["J_mean"], "o", ms=4, label="FEM (mean J)")
     if stopped_at:
         ax.plot(stopped_at[param], stopped_at["J_mean"], "rx", ms=8,
                 label=f"FEM path stops ({param} = {stopped_at[param]:.5g})")

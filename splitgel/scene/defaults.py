@@ -54,6 +54,14 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
     "load": {
         "T": ([], "static scenes: the temperature path (K), one history row per converged point"),
         "mu": ([], "static scenes: a bath chemical-potential path (kT) instead of T"),
+        "continuation": ("parameter", '"parameter" (step the parameter through the listed values; stops at a '
+                                      'limit point) or "arclength" (pseudo-arc-length through folds: load.T or '
+                                      'load.mu is then [start, end], one history row per arc-length point)'),
+        "ds0": (0.25, 'arclength: first arc-length step (units of the parameter, see docs of '
+                      'splitgel.mechanics.arclength)'),
+        "ds_min": (1e-6, "arclength: smallest step before the path stops with a diagnosis"),
+        "ds_max": (1.0, "arclength: largest arc-length step"),
+        "max_steps": (2000, "arclength: accepted steps at most"),
     },
     "time": {
         "end": (1.0, "end time in tbar = D t / L^2"),
@@ -113,6 +121,7 @@ FREE_TABLES = {("bc",), ("output", "probes"), ("mesh", "boundaries")}
 
 PHYSICS = ("mechanics", "diffusion", "heat")
 SCHEMES = ("bdf2", "euler")
+CONTINUATIONS = ("parameter", "arclength")
 KINDS = ("3d", "plane_strain", "axisymmetric")
 SHAPES = ("box", "layer", "disk", "file")
 ELEMENTS = ("hex", "quad", "tet", "tri")

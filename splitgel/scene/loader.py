@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..material.params import CHI_FIT_RANGE, PRESETS, Gel
-from .defaults import DEFAULTS, ELEMENTS, FREE_TABLES, KINDS, PHYSICS, SCHEMES, SHAPES
+from .defaults import CONTINUATIONS, DEFAULTS, ELEMENTS, FREE_TABLES, KINDS, PHYSICS, SCHEMES, SHAPES
 
 
 def defaults() -> dict:
@@ -240,8 +240,29 @@ def _check_values(doc: dict) -> None:
         raise InputError("a static scene needs load.T (or load.mu): the path to follow")
     if doc["load"]["T"] and doc["load"]["mu"]:
         raise InputError("give load.T or load.mu, not both")
+    _check_continuation(doc["load"])
     if "diffusion" in phys:
         _check_bath_has_equilibrium(doc)
+
+
+def _check_continuation(load):
+    """``load.continuation`` and, for arc length, a [start, end] range and consistent steps."""
+    how = load["continuation"]
+    if how not in CONTINUATIONS:
+        raise InputError(f"load.continuation must be one of {CONTINUATIONS}, got {how!r}")
+    for key in ("ds0", "ds_min", "ds_max"):
+        if not load[key] > 0:
+            raise InputError(f"load.{key} must be positive, got {load[key]!r}")
+    if not load["ds_min"] <= load["ds0"] <= load["ds_max"]:
+        raise InputError("load steps must satisfy ds_min <= ds0 <= ds_max")
+    if load["max_steps"] < 1:
+        raise InputError(f"load.max_steps must be >= 1, got {load['max_steps']}")
+    if how == "arclength":
+        param = "T" if load["T"] else "mu"
+        rng = load[param]
+        if rng and (len(rng) != 2 or rng[0] == rng[1]):
+            raise InputError(f'load.continuation = "arclength": load.{param} must be [start, end] with '
+                             f"start != end, got {rng!r}")
 
 
 def _check_time_scale(doc):
