@@ -123,34 +123,17 @@ class _Path:
         return math.sqrt(float(np.dot(self.w * du, du)) + dlam * dlam)
 
     def bordered(self, K, c, a, b, f, g, near_fold):
-        """Solve ``[[K, c], [a^T, b]] [x; y] = [f; g]``; block elimination unless near a fold."""
+        """:func:`bordered_solve` with the mechanics' linear solver, counting the kind of solve."""
         t0 = time.perf_counter()
         try:
-            if not near_fold:
-                try:
-                    x1 = np.asarray(self.mech.solve_linear(K, f)).ravel()
-                    x2 = np.asarray(self.mech.solve_linear(K, c)).ravel()
-                    den = b - float(np.dot(a, x2))
-                    scale = abs(b) + float(np.linalg.norm(a) * np.linalg.norm(x2))
-                    if np.all(np.isfinite(x1)) and np.all(np.isfinite(x2)) and abs(den) > 1e-10 * scale:
-                        y = (g - float(np.dot(a, x1))) / den
-                        x = x1 - y * x2
-                        # elimination amplifies the error of a nearly singular K: check the whole system
-                        res = np.linalg.norm(K @ x + c * y - f) + abs(float(np.dot(a, x)) + b * y - g)
-                        ref = np.linalg.norm(f) + abs(g) + 1e-300
-                        if res <= 1e-8 * ref:
-                            self.block_solves += 1
-                            return x, y
-                except Exception as exc:  # noqa: BLE001 - a singular or failed solve: use the full system
-                    log.debug("block elimination failed (%s): full bordered system", exc)
-            A = sp.bmat([[K, sp.csc_matrix(c[:, None])], [sp.csr_matrix(a[None, :]), sp.csr_matrix([[b]])]],
-                        format="csc")
-            # partial pivoting: the bordered matrix is neither symmetric nor definite
-            z = spla.spsolve(A, np.concatenate([f, [g]]), permc_spec="COLAMD")
-            self.full_solves += 1
-            return z[:-1], float(z[-1])
+            x, y, full = bordered_solve(self.mech.solve_linear, K, c, a, b, f, g, near_fold)
         finally:
             self.t_sol += time.perf_counter() - t0
+        if full:
+            self.full_solves += 1
+        else:
+            self.block_solves += 1
+        return x, y
 
     def unit_tangent(self, u, lam, t_prev, sign=1.0):
         """Unit tangent at (u, lam) oriented along ``t_prev`` (or with ``sign`` of t_lam at the start)."""
@@ -243,6 +226,43 @@ class _Path:
         res.time_assembly, res.time_solve = self.t_asm - asm0, self.t_sol - sol0
         res.factorizations = res.iterations
         return res, lam
+
+
+def bordered_solve(solve_linear, K, c, a, b, f, g, near_fold=False, check=1e-8):
+    """Solve ``[[K, c], [a^T, b]] [x; y] = [f; g]``.
+
+    Block elimination (``K x1 = f``, ``K x2 = c`` with ``solve_linear``) unless
+    ``near_fold``; its answer is checked against the whole system and, when poor (K
+    nearly singular) or when a solve fails, the full bordered matrix is factorised
+    (sparse LU, partial pivoting).
+
+    Returns
+    -------
+    x : ndarray
+    y : float
+    full : bool
+        Whether the full bordered system was solved.
+    """
+    if not near_fold:
+        try:
+            x1 = np.asarray(solve_linear(K, f)).ravel()
+            x2 = np.asarray(solve_linear(K, c)).ravel()
+            den = b - float(np.dot(a, x2))
+            scale = abs(b) + float(np.linalg.norm(a) * np.linalg.norm(x2))
+            if np.all(np.isfinite(x1)) and np.all(np.isfinite(x2)) and abs(den) > 1e-10 * scale:
+                y = (g - float(np.dot(a, x1))) / den
+                x = x1 - y * x2
+                # elimination amplifies the error of a nearly singular K: check the whole system
+                res = np.linalg.norm(K @ x + c * y - f) + abs(float(np.dot(a, x)) + b * y - g)
+                if res <= check * (np.linalg.norm(f) + abs(g) + 1e-300):
+                    return x, y, False
+        except Exception as exc:  # noqa: BLE001 - a singular or failed solve: use the full system
+            log.debug("block elimination failed (%s): full bordered system", exc)
+    A = sp.bmat([[sp.csr_matrix(K), sp.csr_matrix(c[:, None])], [sp.csr_matrix(a[None, :]), sp.csr_matrix([[b]])]],
+                format="csc")
+    # partial pivoting: the bordered matrix is neither symmetric nor definite
+    z = spla.spsolve(A, np.concatenate([f, [g]]), permc_spec="COLAMD")
+    return z[:-1], float(z[-1]), True
 
 
 def arclength_path(mech, start, end, param="T", mu=0.0, T=None, u0=None, ds0=0.25, ds_min=1e-6, ds_max=1.0,
