@@ -107,6 +107,58 @@ def fem_path(gel, case, start, targets, cells=2, lam0=None, F0=None):
     return pts, stop, msg
 
 
+def fem_arclength(gel, case, start=300.0, end=310.0, lam0=None, cells=1):
+    """The whole S-curve by pseudo-arc-length continuation (load.continuation = "arclength").
+
+    ``case`` is ``"free"``, ``"uniaxial"`` (l3 = lam0 held) or ``"layer"`` (l1 = l2 = lam0
+    held, thickness free).  The block is drawn in the swollen analytic state at ``start``
+    and followed through both folds to ``end``.  Returns a dict: ``points`` (``T``, ``J``,
+    ``lateral``, ``l3``, ``s33``, ``kind``, ``s``), ``folds`` [(J, T)], ``max_abs_T_err``
+    (max over the path of ``|T - T(J)|`` against the explicit analytic curve, K),
+    ``steps`` (points) and ``seconds``.
+    """
+    import time
+
+    from splitgel.equilibrium import layer
+    from splitgel.mechanics import arclength_path
+
+    mesh = box((1.0, 1.0, 1.0), (cells,) * 3)
+    sym = {"xmin": "symmetry", "ymin": "symmetry", "zmin": "symmetry"}
+    if case == "free":
+        eq = free_swelling(gel)
+        l = free_state(gel, start).stretch
+        F0, bcs = (l, l, l), sym
+    elif case == "uniaxial":
+        eq = uniaxial(gel, lam0)
+        l = uniaxial_state(gel, lam0, start).extra["lateral_stretch"]
+        F0, bcs = (l, l, lam0), {**sym, "zmax": ("stretch", 2, lam0)}
+    else:
+        eq = layer(gel, lam0)
+        st = max((s for s in eq.states_at(start) if s.stable), key=lambda s: s.J)
+        F0 = (lam0, lam0, st.extra["thickness_stretch"])
+        bcs = {**sym, "xmax": ("stretch", 0, lam0), "ymax": ("stretch", 1, lam0)}
+    mech = GelMechanics(mesh, gel, F0=F0, kind="3d", order=1, bcs=bcs, T_ref=start, rtol=1e-12)
+    t0 = time.perf_counter()
+    pts = [{"T": p.value, **_measure(mech, p.result.u, p.value, gel), "kind": p.kind, "s": p.arclength}
+           for p in arclength_path(mech, start, end, param="T", mu=0.0)]
+    seconds = time.perf_counter() - t0
+    err = max(abs(p["T"] - float(eq.temperature(p["J"]))) for p in pts)
+    return {"points": pts, "folds": [(p["J"], p["T"]) for p in pts if p["kind"] == "fold"],
+            "max_abs_T_err": err, "steps": len(pts), "seconds": seconds}
+
+
+def draw_arclength(ax, arc, y="J", scale=None, label="FEM arc length", **kw):
+    """The FEM S-curve as a thin line with dots, its folds as open diamonds."""
+    T = np.array([p["T"] for p in arc["points"]])
+    v = np.array([p[y] for p in arc["points"]])
+    if scale is not None:
+        v = scale(T, v)
+    (ln,) = ax.plot(T, v, ".-", ms=3, lw=0.7, label=label, **kw)
+    fold = np.array([p["kind"] == "fold" for p in arc["points"]])
+    ax.plot(T[fold], v[fold], "D", ms=6, mfc="none", color=ln.get_color())
+    return ln
+
+
 def _errors(pts, eq, uni):
     """Max relative FEM-vs-analytic error of the lateral stretch (and s33) over the points."""
     e_l = e_s = 0.0
@@ -234,11 +286,14 @@ def main(out_dir, cells=2, step=2.5) -> dict:
             ax.axvline(stop, ls=":", lw=0.8, color="0.5")
         res[f"free_{name}"] = {"stop_T": stop, "turning_T": tp.T, "stop_minus_turning": (stop or np.nan) - tp.T,
                                "max_rel_err_stretch": e_l, "points": len(pts), "message": msg}
+    arc = fem_arclength(gel, "free", 300.0, T_HI)
+    draw_arclength(ax, arc, label=f"FEM arc length, max |T - T(J)| = {arc['max_abs_T_err']:.1e} K")
+    res["free_arclength"] = {k: v for k, v in arc.items() if k != "points"}
     ax.set_yscale("log")
     ax.set_xlabel("T (K)")
     ax.set_ylabel("J")
     ax.legend(fontsize=7)
-    ax.set_title("Fig. 3: free swelling, FEM over analytic (o turning points)", fontsize=9)
+    ax.set_title("Fig. 3: free swelling, FEM over analytic (o turning points, diamonds FEM folds)", fontsize=9)
     res["fig3_png"] = str(save(fig, out_dir / "fem_fig3.png"))
 
     # Figs. 4, 5: uniaxial
@@ -249,6 +304,12 @@ def main(out_dir, cells=2, step=2.5) -> dict:
         draw(axJ, eq, T_LO - 2, T_HI + 2, y="J", label=f"lam0 = {lam0:g}")
         draw(axl, eq, T_LO - 2, T_HI + 2, y="lateral_stretch", label=f"lam0 = {lam0:g}")
         draw(ax5, eq, T_LO - 2, T_HI + 2, y="s33", label=f"lam0 = {lam0:g}", scale=lambda T, s: s * T / T0)
+        arc = fem_arclength(gel, "uniaxial", 300.0, T_HI, lam0=lam0)
+        lab = f"FEM arc length lam0={lam0:g}"
+        draw_arclength(axJ, arc, label=lab)
+        draw_arclength(axl, arc, y="lateral", label=lab)
+        draw_arclength(ax5, arc, y="s33", scale=lambda T, s: s * T / T0, label=lab)
+        res[f"uniaxial_lam0={lam0:g}_arclength"] = {k: v for k, v in arc.items() if k != "points"}
         for name, start, tg, heating, mk in (("heating", T_LO, heat, True, "s"),
                                              ("cooling", T_HI, cool, False, "^")):
             pts, stop, msg = fem_path(gel, "uniaxial", start, tg, cells, lam0=lam0)
@@ -271,6 +332,10 @@ def main(out_dir, cells=2, step=2.5) -> dict:
     ax5.set_title("Fig. 5: s33, FEM over analytic", fontsize=9)
     res["fig4_png"] = str(save(fig4, out_dir / "fem_fig4.png"))
     res["fig5_png"] = str(save(fig5, out_dir / "fem_fig5.png"))
+
+    # the layer bonded at 303 K (lateral stretch = the free stretch there): numbers only
+    arc = fem_arclength(gel, "layer", 303.0, T_HI, lam0=free_swelling(gel).state(303.0).stretch)
+    res["layer_303K_arclength"] = {k: v for k, v in arc.items() if k != "points"}
 
     # UHYPER contrast
     rows = uhyper_table(gel)

@@ -5,7 +5,9 @@ held, lateral faces free), for Nv = 0.01.  Expected (MODEL.md section 5): lam0 =
 283 K lateral stretch 3.972486; lam0 = 2 at 310 K lateral stretch 0.817915 (the network
 is held stretched along 3 and contracts laterally below its dry size).  Both curves have
 an unstable branch between two folds: UHYPER-style isotropic references cannot follow
-them, the analytic curve can.
+them; the analytic curve can, and so does splitgel's FEM with pseudo-arc-length
+continuation (``fem_overlays.fem_arclength``: a 1^3 block, from 300 K on the swollen
+branch through both folds to 310 K), drawn over it.
 """
 
 from __future__ import annotations
@@ -20,8 +22,12 @@ T_LO, T_HI = 280.0, 312.0
 LAM0S = (1.0, 2.0)
 
 
-def main(out_dir) -> dict:
-    """Write ``fig4_uniaxial.png`` (J and lateral stretch against T); return key numbers."""
+def main(out_dir, fem=True) -> dict:
+    """Write ``fig4_uniaxial.png`` (J and lateral stretch against T); return key numbers.
+
+    With ``fem`` the FEM arc-length S-curves are drawn too and each case's entry gets
+    ``fem_arclength`` (folds, ``max_abs_T_err`` in K, ``steps``, ``seconds``).
+    """
     gel = Gel.preset("B03")
     fig, (axJ, axl) = new_figure(figsize=(10.0, 4.2), ncols=2)
     res = {}
@@ -34,12 +40,21 @@ def main(out_dir) -> dict:
             "T": T_check, "lateral_stretch": s.extra["lateral_stretch"], "s33": s.extra["s33"],
             "turning_points": [(tp.J, tp.T) for tp in eq.turning_points() if T_LO <= tp.T <= T_HI],
         }
+        if fem:
+            from fem_overlays import draw_arclength, fem_arclength
+
+            arc = fem_arclength(gel, "uniaxial", 300.0, 310.0, lam0=lam0)
+            lab = f"FEM lam0 = {lam0:g} (max |T - T(J)| = {arc['max_abs_T_err']:.0e} K)"
+            draw_arclength(axJ, arc, label=lab, color="k")
+            draw_arclength(axl, arc, y="lateral", label=lab, color="k")
+            res[f"lam0={lam0:g}"]["fem_arclength"] = {k: v for k, v in arc.items() if k != "points"}
     axJ.set_yscale("log")
     for ax, lab in ((axJ, "swelling ratio J"), (axl, "lateral stretch l1 = l2")):
         ax.set_xlabel("T (K)")
         ax.set_ylabel(lab)
         ax.legend(fontsize=8)
-    fig.suptitle("Fig. 4: uniaxial constraint l3 = lam0 (solid stable, dashed unstable, o folds)",
+    fig.suptitle("Fig. 4: uniaxial constraint l3 = lam0 (solid stable, dashed unstable, o folds; "
+                 "dots FEM arc length, diamonds its folds)",
                  fontsize=9)
     res["png"] = str(save(fig, Path(out_dir) / "fig4_uniaxial.png"))
     return res

@@ -195,3 +195,20 @@ def test_parameter_stepping_is_still_the_default():
 
     pts = list(static_points(scene))
     assert [p["T"] for p in pts] == [305.0] and "arclength" not in pts[0]["row"]
+
+
+def test_free_swelling_arclength_study_scene(tmp_path):
+    """The studies scene through the command line: both folds in summary.json, every row on T(J)."""
+    from pathlib import Path
+
+    from splitgel.cli import main
+    from splitgel.run.figures import read_history
+
+    scene = Path(__file__).resolve().parents[1] / "studies" / "free_swelling_arclength.toml"
+    assert main(["run", str(scene), "--out", str(tmp_path), "--quiet", "--set", "output.xdmf=false"]) == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "ok" and s["final"]["T"] == 310.0
+    assert [(round(f["J_mean"], 4), round(f["T"], 3)) for f in s["folds"]] == [(4.0558, 305.805), (1.7583, 304.738)]
+    h = read_history(tmp_path / "history.csv")
+    eq = free_swelling(GEL)
+    assert np.max(np.abs(h["T"] - eq.temperature(h["J_mean"]))) <= 1e-6

@@ -1,5 +1,6 @@
 """The analytic studies (Figs. 3-5, the paper's quoted values) run and return the checked numbers."""
 
+import numpy as np
 import pytest
 
 import fig3_free_swelling
@@ -23,6 +24,12 @@ def test_fig3(tmp_path):
     (J1, T1), (J2, T2) = r["turning_points"]
     assert (J1, T1) == pytest.approx((1.758277, 304.7377), abs=1e-4)
     assert (J2, T2) == pytest.approx((4.055781, 305.8051), abs=1e-4)
+    # the FEM arc-length S-curve drawn over it: both folds, on T(J) all along
+    fem = r["fem_arclength"]
+    assert fem["max_abs_T_err"] <= 1e-6
+    (Jf1, Tf1), (Jf2, Tf2) = fem["folds"]
+    assert (Jf1, Tf1) == pytest.approx((J2, T2), abs=1e-6)
+    assert (Jf2, Tf2) == pytest.approx((J1, T1), abs=1e-6)
 
 
 def test_fig4(tmp_path):
@@ -31,6 +38,10 @@ def test_fig4(tmp_path):
     assert r["lam0=1"]["lateral_stretch"] == pytest.approx(3.972486, abs=1e-6)
     assert r["lam0=2"]["lateral_stretch"] == pytest.approx(0.817915, abs=1e-6)
     assert len(r["lam0=1"]["turning_points"]) == len(r["lam0=2"]["turning_points"]) == 2
+    for key in ("lam0=1", "lam0=2"):
+        fem = r[key]["fem_arclength"]
+        assert fem["max_abs_T_err"] <= 1e-6
+        assert np.allclose(sorted(fem["folds"]), sorted(r[key]["turning_points"]), rtol=0, atol=1e-6)
 
 
 def test_fig5(tmp_path):
