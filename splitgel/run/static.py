@@ -42,7 +42,11 @@ def static_points(scene: dict, built: dict | None = None):
     Each point is a dict: ``value`` (the load value), ``param`` (``"T"`` or ``"mu"``),
     ``u``, ``fields`` (the mechanics' cell fields), ``mu``, ``T``, ``probes``
     (``{probe: {quantity: value}}``), ``row`` (the history row), ``result`` (the
-    Newton result), ``mech`` (the mechanics).  Nothing is written.  ``built`` is :func:`build_static`'s result
+    Newton result), ``mech`` (the mechanics); arc-length paths (``load.continuation =
+    "arclength"``) add ``arclength``, ``dparam_ds`` and ``kind`` (``"start"``, ``"point"``,
+    ``"fold"``, ``"end"``), and the row gets ``arclength``, ``dparam_ds`` and ``fold``.
+    With ``stability.monitor`` the row gets ``stability.lambda_min`` and
+    ``stability.negative`` (None where not computed).  Nothing is written.  ``built`` is :func:`build_static`'s result
     (built here if not given).
 
     Raises
@@ -58,6 +62,13 @@ def static_points(scene: dict, built: dict | None = None):
     param = "T" if scene["load"]["T"] else "mu"
     T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
     arc = scene["load"]["continuation"] == "arclength"
+    monitor = built.get("stability")
+    if monitor is None and scene["stability"]["monitor"]:
+        from ..mechanics.stability import StabilityMonitor
+
+        st = scene["stability"]
+        monitor = built["stability"] = StabilityMonitor(mech, every=st["every"], modes=st["modes"],
+                                                        on_loss=st["on_loss"])
     try:
         for value, res, extra in (_arclength_path if arc else _parameter_path)(scene, mech, param):
             T = value if param == "T" else T0
@@ -70,6 +81,11 @@ def static_points(scene: dict, built: dict | None = None):
                 # fold = 1 on the located limit points (dparam_ds = 0 there), 0 elsewhere
                 row.update({"arclength": extra["arclength"], "dparam_ds": extra["dparam_ds"],
                             "fold": 1 if extra["kind"] == "fold" else 0})
+            if monitor is not None:
+                # None (an empty cell, never NaN) on the points not monitored
+                lam = monitor(res.u, mu, T, value, extra.get("dparam_ds"))
+                row.update({"stability.lambda_min": lam,
+                            "stability.negative": monitor.negative if lam is not None else None})
             probes = probe_at.values(res.u, mu, T, with_mu=False, with_T=False) if points else {}
             row.update(Probes.columns(probes))
             yield {"value": value, "param": param, "u": res.u, "fields": fields, "mu": mu, "T": T,
@@ -180,6 +196,8 @@ def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool 
             writer.close()
         rd.close()
     extra = {"folds": folds} if arc else {}
+    if built.get("stability") is not None:
+        extra["stability"] = {"losses": built["stability"].losses}
     summary = rd.write_summary(status, message, steps, final, probes,
                                newton_iterations=newton_its, F0=list(built["F0"]), stopped_at=stopped_at, **extra)
     _figure(rd, param, stopped_at)

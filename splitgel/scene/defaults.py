@@ -107,6 +107,16 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                                  "skewed cells (Gmsh quads/hexes around holes), where the plain two-point flux "
                                  "does not, but is not monotone (may overshoot the bath value)"),
     },
+    "stability": {
+        "monitor": (False, "static scenes: lowest eigenvalues of the drained tangent K phi = lambda M phi (M the L2 "
+                           "mass) at the converged points, history column stability.lambda_min (and "
+                           "stability.negative, the number of negative eigenvalues); small meshes (shift-invert "
+                           "Lanczos)"),
+        "every": (1, "compute at every N-th converged point (empty history cell elsewhere)"),
+        "modes": (3, "eigenvalues computed per point"),
+        "on_loss": ("report", 'what a loss of stability does: "report" (log it, list it in summary.json with its '
+                              'class: limit point or bifurcation); "stop" and "perturb" are not implemented yet'),
+    },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),
         "xdmf": (True, "write fields.xdmf for ParaView"),

@@ -241,6 +241,7 @@ def _check_values(doc: dict) -> None:
     if doc["load"]["T"] and doc["load"]["mu"]:
         raise InputError("give load.T or load.mu, not both")
     _check_continuation(doc["load"])
+    _check_stability(doc["stability"], transient)
     if "diffusion" in phys:
         _check_bath_has_equilibrium(doc)
 
@@ -263,6 +264,19 @@ def _check_continuation(load):
         if rng and (len(rng) != 2 or rng[0] == rng[1]):
             raise InputError(f'load.continuation = "arclength": load.{param} must be [start, end] with '
                              f"start != end, got {rng!r}")
+
+
+def _check_stability(st, transient):
+    """``stability.*``: static scenes only, and only ``on_loss = "report"`` so far."""
+    if st["on_loss"] not in ("report", "stop", "perturb"):
+        raise InputError(f'stability.on_loss must be "report", "stop" or "perturb", got {st["on_loss"]!r}')
+    if st["on_loss"] != "report":
+        raise InputError(f'stability.on_loss = "{st["on_loss"]}" is not implemented yet: use "report"')
+    if st["every"] < 1 or st["modes"] < 1:
+        raise InputError("stability.every and stability.modes must be >= 1")
+    if st["monitor"] and transient:
+        raise InputError("stability.monitor applies to static scenes so far (transient monitoring is not "
+                         "implemented)")
 
 
 def _check_time_scale(doc):

@@ -1,0 +1,180 @@
+"""Stability of static equilibria: the lowest eigenvalues of the drained tangent.
+
+At a converged state the drained stiffness (at fixed mu and T) is the tangent ``K`` of
+:meth:`GelMechanics.tangent` on the unconstrained dofs.  The state is stable while
+
+    K phi = lambda M phi
+
+has only positive eigenvalues, ``M`` the L2 (consistent) mass matrix of the displacement
+basis: with ``M`` the eigenvalues approximate those of the continuous operator (a
+modulus over a length squared, in kT_ref/nu per mesh length^2) and do not scale with the
+number of elements, as eigenvalues of ``K`` alone would.
+
+The eigenvalues are found by shift-invert Lanczos (scipy ``eigsh``), which converges to
+those nearest the shift.  They are the lowest when the shift lies below the spectrum,
+which is checked by the inertia of ``K - sigma M`` (Sylvester: the signs of the pivots of
+a symmetric LDL^T-like factorisation); the same count at a shift just below zero is the
+number of negative eigenvalues.  This is meant for small meshes; large ones need LOBPCG
+with an SPD preconditioner (not done here).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+import skfem
+from skfem.helpers import dot
+
+log = logging.getLogger(__name__)
+
+
+def mass_matrix(mech):
+    """Consistent L2 mass matrix of the displacement dofs (axisymmetric: weighted by R)."""
+    axi = mech.kind == "axisymmetric"
+
+    @skfem.BilinearForm
+    def mass(u, v, w):
+        m = dot(u, v)
+        return m * w.x[0] if axi else m
+
+    return mass.assemble(mech.basis).tocsr()
+
+
+def negative_count(A):
+    """Eigenvalues below zero of the symmetric sparse ``A`` (Sylvester's law of inertia), or None.
+
+    SuperLU in symmetric mode with diagonal pivots factorises ``A = L U`` with ``U = D L^T``;
+    the signs of ``diag(U)`` are those of ``D``.  If SuperLU had to pivot off the diagonal
+    (``perm_r != perm_c``) that no longer holds and None is returned.
+    """
+    try:
+        lu = spla.splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+    except RuntimeError:  # an exactly singular pivot
+        return None
+    if not np.array_equal(lu.perm_r, lu.perm_c):
+        return None
+    return int(np.sum(lu.U.diagonal() < 0))
+
+
+def _dense(Kf, Mf, k):
+    import scipy.linalg as sla
+
+    w, v = sla.eigh(Kf.toarray(), Mf.toarray(), subset_by_index=[0, k - 1])
+    return w, v
+
+
+def lowest_eigenvalues(K, M, free, modes=3, max_shifts=40):
+    """The ``modes`` lowest eigenvalues of ``K phi = lambda M phi`` on the free dofs.
+
+    Shift-invert Lanczos converges to the eigenvalues nearest the shift ``sigma``; they
+    are the lowest when ``sigma`` lies below all of them, i.e. when ``K - sigma M`` has no
+    negative eigenvalue (checked by its inertia, :func:`negative_count`).  ``sigma``
+    starts just below zero and is doubled downwards until that holds.
+
+    Parameters
+    ----------
+    K, M : sparse matrices (ndofs, ndofs)
+    free : ndarray of bool
+    modes : int
+    max_shifts : int
+
+    Returns
+    -------
+    values : ndarray (modes,)
+        Ascending.
+    vectors : ndarray (ndofs, modes)
+        Mode shapes (zero at constrained dofs), M-normalised.
+    negative : int or None
+        Number of negative eigenvalues (None if the inertia could not be read).
+    """
+    idx = np.flatnonzero(free)
+    Kf = sp.csc_matrix(K)[idx][:, idx]
+    Mf = sp.csc_matrix(M)[idx][:, idx]
+    n = len(idx)
+    k = int(min(modes, n))
+    # scale of the eigenvalues: diag(K)/diag(M); the first shift keeps K - sigma M regular at a fold
+    scale = float(np.median(np.abs(Kf.diagonal()) / Mf.diagonal()))
+    sigma = -1e-8 * scale
+    negative = negative_count(Kf - sigma * Mf)
+    if n <= k + 1:
+        # too small for Lanczos (a one-element box has a dozen free dofs at most)
+        w, v = _dense(Kf, Mf, k)
+    else:
+        below = negative
+        step = 1e-3 * scale
+        for _ in range(max_shifts):
+            if below == 0:
+                break
+            sigma = -step
+            step *= 2.0
+            below = negative_count(Kf - sigma * Mf)
+        if below != 0:
+            log.warning("no shift below the lowest eigenvalue found (inertia %s): dense eigensolver", below)
+            w, v = _dense(Kf, Mf, k)
+        else:
+            w, v = spla.eigsh(Kf, k=k, M=Mf, sigma=sigma, which="LM")
+            order = np.argsort(w)
+            w, v = w[order], v[:, order]
+    vec = np.zeros((K.shape[0], len(w)))
+    vec[idx] = v
+    return w, vec, negative
+
+
+class StabilityMonitor:
+    """``lambda_min`` at the converged points of a static path (``stability.*`` keys).
+
+    Parameters
+    ----------
+    mech : GelMechanics
+    every : int
+        Compute at every ``every``-th point (the first included).
+    modes : int
+        Eigenvalues computed per point.
+    on_loss : {"report"}
+        What a loss of stability does: ``"report"`` logs it and records it in
+        :attr:`losses`.
+    """
+
+    def __init__(self, mech, every=1, modes=3, on_loss="report"):
+        if on_loss != "report":
+            raise NotImplementedError(f"stability.on_loss = {on_loss!r}: only \"report\" is implemented")
+        self.mech, self.every, self.modes, self.on_loss = mech, int(every), int(modes), on_loss
+        self.M = mass_matrix(mech)
+        self.count = 0
+        self.last = None  # (lambda_min, value, dparam_ds) of the last computed point
+        self.losses = []
+        #: negative eigenvalues at the last computed point (None: inertia not available)
+        self.negative = None
+
+    def __call__(self, u, mu, T, value=None, dparam_ds=None):
+        """``lambda_min`` at this point, or None where not computed (every ``every``-th point)."""
+        i = self.count
+        self.count += 1
+        if i % self.every:
+            return None
+        K = self.mech.tangent(u, mu, T)
+        w, _, self.negative = lowest_eigenvalues(K, self.M, self.mech.free, self.modes)
+        lam = float(w[0])
+        if self.last is not None and (self.last[0] > 0) != (lam > 0):
+            self._crossing(self.last, (lam, value, dparam_ds))
+        self.last = (lam, value, dparam_ds)
+        return lam
+
+    def _crossing(self, before, after):
+        """Classify a sign change of lambda_min: a limit point if dparam/ds changed sign too."""
+        (l0, v0, t0), (l1, v1, t1) = before, after
+        if t0 is None or t1 is None:
+            kind = "unclassified (no arc-length tangent)"
+        elif t0 * t1 <= 0 or min(abs(t0), abs(t1)) <= 1e-6:
+            # a located fold has dparam/ds ~ 1e-10 of either sign: it counts as a sign change
+            kind = "limit point"
+        else:
+            kind = "bifurcation"
+        what = "loss" if l1 < 0 else "regain"
+        rec = {"event": what, "kind": kind, "from": v0, "to": v1, "lambda_min": [l0, l1]}
+        self.losses.append(rec)
+        log.warning("stability %s between %s and %s (lambda_min %.3g -> %.3g): %s", what, v0, v1, l0, l1, kind)

@@ -1,0 +1,137 @@
+"""Stability monitoring of static paths: lowest eigenvalues of K phi = lambda M phi.
+
+Checked against known cases: on the free-swelling S-curve the homogeneous state is
+stable (lambda_min > 0) exactly where the analytic dmu/dJ|_T > 0 and unstable on the
+middle branch, where the drained bulk modulus is negative (the spinodal); both zero
+crossings are limit points (folds).  The lowest eigenvalues are those of a dense
+generalised eigensolver.
+"""
+
+import csv
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from splitgel.equilibrium import free_swelling
+from splitgel.errors import InputError
+from splitgel.material import Gel
+from splitgel.mechanics import GelMechanics, arclength_path
+from splitgel.mechanics.stability import StabilityMonitor, lowest_eigenvalues, mass_matrix, negative_count
+from splitgel.mesh import box
+from splitgel.scene import resolve
+
+GEL = Gel.preset("B03")
+SYM3 = {"xmin": "symmetry", "ymin": "symmetry", "zmin": "symmetry"}
+EQ = free_swelling(GEL)
+
+
+def _mech_at(J, cells):
+    T = float(EQ.temperature(J))
+    mech = GelMechanics(box([1, 1, 1], cells), GEL, F0=J ** (1 / 3), bcs=SYM3, T_ref=T, rtol=1e-12)
+    res = mech.solve(mu=0.0, T=T)
+    assert res.converged
+    return mech, res.u, T
+
+
+@pytest.mark.parametrize("J, cells", [(14.0, 2), (3.6, 2), (2.5, 2), (1.5, 2), (2.5, 3)])
+def test_lowest_eigenvalues_are_the_dense_ones(J, cells):
+    mech, u, T = _mech_at(J, cells)
+    K, M = mech.tangent(u, 0.0, T), mass_matrix(mech)
+    w, vec, neg = lowest_eigenvalues(K, M, mech.free, modes=3)
+    idx = np.flatnonzero(mech.free)
+    wd = sla.eigh(K.toarray()[np.ix_(idx, idx)], M.toarray()[np.ix_(idx, idx)], eigvals_only=True)
+    assert w == pytest.approx(wd[:3], rel=1e-8, abs=1e-12)
+    assert neg == int(np.sum(wd < 0))
+    # the modes solve the generalised problem on the free dofs (and vanish on the constrained ones)
+    r = (K @ vec[:, 0] - w[0] * (M @ vec[:, 0]))[idx]
+    assert np.linalg.norm(r) <= 1e-8 * np.abs(wd).max() * np.linalg.norm(vec[:, 0])
+    assert not vec[~mech.free].any()
+
+
+def test_mass_matrix_integrates_the_volume():
+    mech, _, _ = _mech_at(2.5, 2)
+    ones = np.zeros(mech.ndofs)
+    ones[0::3] = 1.0  # u_x = 1 everywhere
+    assert ones @ mass_matrix(mech) @ ones == pytest.approx(1.0, rel=1e-12)  # the unit mesh box
+
+
+def test_negative_count_is_the_inertia():
+    A = np.diag([3.0, -1.0, 2.0, -5.0]) + 0.1 * np.ones((4, 4))
+    assert negative_count(A) == int(np.sum(np.linalg.eigvalsh(A) < 0))
+
+
+def test_free_swelling_path_stability_matches_the_analytic_spinodal():
+    l = max((s for s in EQ.states_at(300.0) if s.stable), key=lambda s: s.J).stretch
+    mech = GelMechanics(box([1, 1, 1], 1), GEL, F0=l, bcs=SYM3, T_ref=300.0, rtol=1e-12)
+    mon = StabilityMonitor(mech, modes=3)
+    n_stable = n_unstable = 0
+    for p in arclength_path(mech, 300.0, 310.0):
+        lam = mon(p.result.u, 0.0, p.value, p.value, p.dparam_ds)
+        if p.kind == "fold":
+            assert abs(lam) < 1e-9  # the homogeneous mode is the fold's null vector
+            continue
+        if EQ.dmu_dJ(p.J_mean, p.value) > 0:
+            assert lam > 0
+            n_stable += 1
+        else:  # the middle branch: drained bulk modulus K < 0
+            assert lam < 0 and mon.negative >= 1
+            n_unstable += 1
+    assert n_stable > 10 and n_unstable > 5
+    assert [(e["event"], e["kind"]) for e in mon.losses] == [("loss", "limit point"), ("regain", "limit point")]
+
+
+def test_negative_eigenvalues_grow_with_the_mesh_where_short_waves_are_unstable():
+    """K + 4G/3 < 0 at J = 2.5 (analytically for J in 1.83-2.95): more negative modes on finer meshes.
+
+    At J = 4.0 only K < 0: one negative eigenvalue (the homogeneous mode) on every mesh.
+    """
+    counts = {}
+    for J in (2.5, 4.0):
+        for cells in (1, 2, 3):
+            mech, u, T = _mech_at(J, cells)
+            _, _, counts[J, cells] = lowest_eigenvalues(mech.tangent(u, 0.0, T), mass_matrix(mech), mech.free)
+    assert counts[2.5, 1] < counts[2.5, 2] < counts[2.5, 3]
+    assert counts[4.0, 1] == counts[4.0, 2] == counts[4.0, 3] == 1
+
+
+def _scene(**stab):
+    return resolve({
+        "scene": {"name": "stab", "physics": ["mechanics"]},
+        "initial": {"T": 300.0, "stretch": "free"},
+        "mesh": {"cells": [1, 1, 1]},
+        "bc": SYM3,
+        "load": {"T": [300.0, 310.0], "continuation": "arclength"},
+        "stability": {"monitor": True, **stab},
+        "output": {"xdmf": False, "figures": False},
+    })
+
+
+def test_scene_history_has_lambda_min_empty_where_not_computed(tmp_path):
+    from splitgel.run.progress import Progress
+    from splitgel.run.static import run_static
+
+    summary = run_static(_scene(every=3), tmp_path, Progress(enabled=False))
+    with open(tmp_path / "history.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    cells = [r["stability.lambda_min"] for r in rows]
+    assert all(c != "" for c in cells[::3]) and all(c == "" for i, c in enumerate(cells) if i % 3)
+    assert not any(c.lower() == "nan" for c in cells)
+    neg = [float(r["stability.lambda_min"]) < 0 for r in rows[::3]]
+    assert any(neg) and not neg[0] and not neg[-1]
+    assert {e["event"] for e in summary["stability"]["losses"]} == {"loss", "regain"}
+
+
+@pytest.mark.parametrize("stab, match", [({"on_loss": "stop"}, "not implemented"),
+                                         ({"on_loss": "explode"}, "stability.on_loss"),
+                                         ({"every": 0}, "stability.every")])
+def test_stability_keys_are_checked(stab, match):
+    with pytest.raises(InputError, match=match):
+        _scene(**stab)
+
+
+def test_monitor_is_off_by_default_and_refused_for_transient_scenes():
+    assert resolve({"scene": {"physics": ["mechanics"]}, "load": {"T": [300.0]}})["stability"]["monitor"] is False
+    with pytest.raises(InputError, match="static scenes"):
+        resolve({"scene": {"physics": ["mechanics", "diffusion"]}, "bath": {"faces": ["xmax"]},
+                 "stability": {"monitor": True}})
