@@ -212,3 +212,17 @@ def test_free_swelling_arclength_study_scene(tmp_path):
     h = read_history(tmp_path / "history.csv")
     eq = free_swelling(GEL)
     assert np.max(np.abs(h["T"] - eq.temperature(h["J_mean"]))) <= 1e-6
+
+
+def test_a_range_short_of_the_fold_ends_without_folds_and_cooling_works():
+    eq = free_swelling(GEL)
+    pts = list(arclength_path(_free_mech(300.0), 300.0, 303.0, mu=0.0))
+    assert [p.kind for p in pts].count("fold") == 0 and pts[-1].value == 303.0
+    assert pts[-1].J_mean == pytest.approx(eq.state(303.0).J, rel=1e-9)
+    # cooling from the collapsed branch at 310 K: through the collapsed fold first, then the swollen one
+    l = min(eq.states_at(310.0), key=lambda s: s.J).stretch
+    mech = GelMechanics(box([1, 1, 1], 1), GEL, F0=l, bcs=SYM3, T_ref=310.0, rtol=1e-12)
+    pts = list(arclength_path(mech, 310.0, 300.0, mu=0.0))
+    folds = [round(p.value, 3) for p in pts if p.kind == "fold"]
+    assert folds == [304.738, 305.805] and pts[-1].value == 300.0
+    assert max(abs(p.value - float(eq.temperature(p.J_mean))) for p in pts) <= 1e-6
