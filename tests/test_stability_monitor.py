@@ -78,7 +78,16 @@ def test_free_swelling_path_stability_matches_the_analytic_spinodal():
             assert lam < 0 and mon.negative >= 1
             n_unstable += 1
     assert n_stable > 10 and n_unstable > 5
-    assert [(e["event"], e["kind"]) for e in mon.losses] == [("loss", "limit point"), ("regain", "limit point")]
+    ev = mon.losses
+    assert [(e["event"], e["kind"]) for e in ev] == [
+        ("loss", "limit point"), ("loss", "2 bifurcations"), ("regain", "2 bifurcations"), ("regain", "limit point")]
+    assert ev[0]["from"] == pytest.approx(305.80506, abs=1e-5) and ev[-1]["from"] == pytest.approx(304.73768, abs=1e-5)
+    # on the one-element block two inhomogeneous modes go negative (and positive again) between the
+    # path points that bracket J = 2.9524 and 1.8299, where the longitudinal modulus K + 4G/3 changes
+    # sign (its zeros: the layer's dmu/dJ at lam0 = J^(1/3) on the free-swelling curve)
+    for e, J_edge in ((ev[1], 2.95243), (ev[2], 1.82990)):
+        T_edge = float(EQ.temperature(J_edge))
+        assert min(e["from"], e["to"]) < T_edge < max(e["from"], e["to"])
 
 
 def test_negative_eigenvalues_grow_with_the_mesh_where_short_waves_are_unstable():

@@ -145,7 +145,8 @@ class StabilityMonitor:
         self.mech, self.every, self.modes, self.on_loss = mech, int(every), int(modes), on_loss
         self.M = mass_matrix(mech)
         self.count = 0
-        self.last = None  # (lambda_min, value, dparam_ds) of the last computed point
+        #: (lambda_min, value, dparam_ds, negative count) of the last computed point
+        self.last = None
         self.losses = []
         #: negative eigenvalues at the last computed point (None: inertia not available)
         self.negative = None
@@ -157,24 +158,35 @@ class StabilityMonitor:
         if i % self.every:
             return None
         K = self.mech.tangent(u, mu, T)
-        w, _, self.negative = lowest_eigenvalues(K, self.M, self.mech.free, self.modes)
+        w, _, neg = lowest_eigenvalues(K, self.M, self.mech.free, self.modes)
         lam = float(w[0])
-        if self.last is not None and (self.last[0] > 0) != (lam > 0):
-            self._crossing(self.last, (lam, value, dparam_ds))
-        self.last = (lam, value, dparam_ds)
+        # an eigenvalue crossed zero where the inertia changed (or, without it, the sign of lambda_min)
+        key = neg if neg is not None else int(lam < 0)
+        if self.last is not None and key != self.last[3]:
+            self._crossing(self.last, (lam, value, dparam_ds, key))
+        self.last = (lam, value, dparam_ds, key)
+        self.negative = neg
         return lam
 
     def _crossing(self, before, after):
-        """Classify a sign change of lambda_min: a limit point if dparam/ds changed sign too."""
-        (l0, v0, t0), (l1, v1, t1) = before, after
+        """Classify zero crossings between two points: limit point if dparam/ds changed sign too.
+
+        A change of the number of negative eigenvalues by ``k`` between points where the
+        parameter's tangent component keeps its sign is ``k`` bifurcations; where it
+        changes sign (a fold in between), one crossing is the limit point and any others
+        are bifurcations near it.
+        """
+        (l0, v0, t0, n0), (l1, v1, t1, n1) = before, after
+        k = abs(n1 - n0)
         if t0 is None or t1 is None:
             kind = "unclassified (no arc-length tangent)"
         elif t0 * t1 <= 0 or min(abs(t0), abs(t1)) <= 1e-6:
             # a located fold has dparam/ds ~ 1e-10 of either sign: it counts as a sign change
-            kind = "limit point"
+            kind = "limit point" if k == 1 else f"limit point and {k - 1} bifurcation(s)"
         else:
-            kind = "bifurcation"
-        what = "loss" if l1 < 0 else "regain"
-        rec = {"event": what, "kind": kind, "from": v0, "to": v1, "lambda_min": [l0, l1]}
+            kind = "bifurcation" if k == 1 else f"{k} bifurcations"
+        what = "loss" if n1 > n0 else "regain"
+        rec = {"event": what, "kind": kind, "from": v0, "to": v1, "lambda_min": [l0, l1], "negative": [n0, n1]}
         self.losses.append(rec)
-        log.warning("stability %s between %s and %s (lambda_min %.3g -> %.3g): %s", what, v0, v1, l0, l1, kind)
+        log.warning("stability %s between %s and %s (lambda_min %.3g -> %.3g, %d -> %d negative): %s", what, v0,
+                    v1, l0, l1, n0, n1, kind)
