@@ -144,3 +144,24 @@ def test_monitor_is_off_by_default_and_refused_for_transient_scenes():
     with pytest.raises(InputError, match="static scenes"):
         resolve({"scene": {"physics": ["mechanics", "diffusion"]}, "bath": {"faces": ["xmax"]},
                  "stability": {"monitor": True}})
+
+
+def test_critical_mode_is_written_into_fields_xdmf(tmp_path):
+    import meshio
+
+    from splitgel.run.progress import Progress
+    from splitgel.run.static import run_static
+
+    scene = _scene(every=2)
+    scene["output"]["xdmf"] = True
+    run_static(scene, tmp_path, Progress(enabled=False))
+    with open(tmp_path / "history.csv", newline="") as fh:
+        lam = [r["stability.lambda_min"] for r in csv.DictReader(fh)]
+    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "fields.xdmf")) as reader:
+        reader.read_points_cells()
+        assert reader.num_steps == len(lam)
+        for k in range(reader.num_steps):
+            _, point_data, _ = reader.read_data(k)
+            amp = np.abs(point_data["critical_mode"]).max()
+            # a unit-scaled mode where lambda_min was computed, zeros elsewhere
+            assert amp == (pytest.approx(1.0) if lam[k] != "" else 0.0)

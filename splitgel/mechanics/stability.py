@@ -150,16 +150,22 @@ class StabilityMonitor:
         self.losses = []
         #: negative eigenvalues at the last computed point (None: inertia not available)
         self.negative = None
+        #: the critical mode shape (ndofs,) at this point, None where not computed
+        self.mode = None
 
     def __call__(self, u, mu, T, value=None, dparam_ds=None):
         """``lambda_min`` at this point, or None where not computed (every ``every``-th point)."""
         i = self.count
         self.count += 1
+        self.mode = None
         if i % self.every:
             return None
         K = self.mech.tangent(u, mu, T)
-        w, _, neg = lowest_eigenvalues(K, self.M, self.mech.free, self.modes)
+        w, vec, neg = lowest_eigenvalues(K, self.M, self.mech.free, self.modes)
         lam = float(w[0])
+        # the critical mode (of lambda_min), scaled to a largest component of 1 for viewing
+        m = vec[:, 0]
+        self.mode = m / max(float(np.max(np.abs(m))), 1e-300)
         # an eigenvalue crossed zero where the inertia changed (or, without it, the sign of lambda_min)
         key = neg if neg is not None else int(lam < 0)
         if self.last is not None and key != self.last[3]:

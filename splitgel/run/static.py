@@ -172,7 +172,13 @@ def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool 
             probes = point["probes"]
             rd.history_row(row)
             if writer:
-                writer.write(steps, res.u, point["fields"], point["mu"], point["T"])
+                extra = None
+                mon = built.get("stability")
+                if mon is not None:
+                    # the critical mode of lambda_min; zeros on the points not monitored
+                    mode = mon.mode if mon.mode is not None else np.zeros_like(res.u)
+                    extra = {"critical_mode": built["mech"].nodal_displacement(mode)}
+                writer.write(steps, res.u, point["fields"], point["mu"], point["T"], point_data=extra)
             steps += 1
             final = {"volume_ratio": row["volume_ratio"], "J_mean": row["J_mean"], param: value}
             if arc:
