@@ -165,3 +165,19 @@ def test_critical_mode_is_written_into_fields_xdmf(tmp_path):
             amp = np.abs(point_data["critical_mode"]).max()
             # a unit-scaled mode where lambda_min was computed, zeros elsewhere
             assert amp == (pytest.approx(1.0) if lam[k] != "" else 0.0)
+
+
+def test_stability_band_study(tmp_path):
+    import stability_band
+
+    r = stability_band.main(tmp_path)
+    assert (tmp_path / "stability_band.md").exists()
+    assert r["edges"]["K+4G/3"] == pytest.approx((1.8299, 2.9524), abs=1e-4)  # the "about 1.8 to 2.95"
+    assert r["edges"]["K+G/3"] == pytest.approx((1.7730, 3.6775), abs=1e-4)
+    rows = {row["J"]: row["fem"] for row in r["rows"]}
+    assert [rows[4.0][n][0] for n in (1, 2, 3, 4)] == [1, 1, 1, 1]
+    counts = [rows[2.5][n][0] for n in (1, 2, 3, 4)]
+    assert counts[0] < counts[1] < counts[2] < counts[3]  # measured 3, 14, 37, 76
+    # lambda_min falls like 1/h^2 where short waves are unstable: x (4/2)^2 within a factor 1.5
+    ratio = rows[2.5][4][1] / rows[2.5][2][1]
+    assert 4.0 / 1.5 < ratio < 4.0 * 1.5
