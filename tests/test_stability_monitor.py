@@ -181,3 +181,30 @@ def test_stability_band_study(tmp_path):
     # lambda_min falls like 1/h^2 where short waves are unstable: x (4/2)^2 within a factor 1.5
     ratio = rows[2.5][4][1] / rows[2.5][2][1]
     assert 4.0 / 1.5 < ratio < 4.0 * 1.5
+
+
+def test_layer_plane_strain_monitor_stable_outside_the_folds():
+    """Plane strain (a bonded layer column): lambda_min > 0 where the layer's dmu/dJ > 0, < 0 between the folds."""
+    from splitgel.equilibrium import layer
+    from splitgel.run.static import static_points
+
+    lam0 = EQ.state(303.0).stretch
+    scene = resolve({
+        "scene": {"name": "layer_stab", "physics": ["mechanics"], "kind": "plane_strain"},
+        "initial": {"T": 303.0, "stretch": "layer", "lam0": lam0},
+        "mesh": {"shape": "layer", "element": "quad", "size": [0.5, 1.0], "cells": [1, 1]},
+        "bc": {"bottom": "fixed", "left": "symmetry", "right": "symmetry"},
+        "load": {"T": [303.0, 310.0], "continuation": "arclength"},
+        "stability": {"monitor": True},
+        "output": {"xdmf": False, "figures": False},
+    })
+    eq = layer(GEL, lam0)
+    signs = set()
+    for p in static_points(scene):
+        row = p["row"]
+        if row["fold"]:
+            continue
+        stable = eq.dmu_dJ(row["J_mean"], p["T"]) > 0
+        assert (row["stability.lambda_min"] > 0) == stable
+        signs.add(stable)
+    assert signs == {True, False}
