@@ -56,6 +56,14 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
     "load": {
         "T": ([], "static scenes: the temperature path (K), one history row per converged point"),
         "mu": ([], "static scenes: a bath chemical-potential path (kT) instead of T"),
+        "continuation": ("parameter", '"parameter" (step the parameter through the listed values; stops at a '
+                                      'limit point) or "arclength" (pseudo-arc-length through folds: load.T or '
+                                      'load.mu is then [start, end], one history row per arc-length point)'),
+        "ds0": (0.25, 'arclength: first arc-length step (units of the parameter, see docs of '
+                      'splitgel.mechanics.arclength)'),
+        "ds_min": (1e-6, "arclength: smallest step before the path stops with a diagnosis"),
+        "ds_max": (1.0, "arclength: largest arc-length step"),
+        "max_steps": (2000, "arclength: accepted steps at most"),
     },
     "time": {
         "end": (1.0, "end time in tbar = D t / L^2"),
@@ -101,6 +109,16 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                                  "skewed cells (Gmsh quads/hexes around holes), where the plain two-point flux "
                                  "does not, but is not monotone (may overshoot the bath value)"),
     },
+    "stability": {
+        "monitor": (False, "static scenes: lowest eigenvalues of the drained tangent K phi = lambda M phi (M the L2 "
+                           "mass) at the converged points, history column stability.lambda_min (and "
+                           "stability.negative, the number of negative eigenvalues); small meshes (shift-invert "
+                           "Lanczos)"),
+        "every": (1, "compute at every N-th converged point (empty history cell elsewhere)"),
+        "modes": (3, "eigenvalues computed per point"),
+        "on_loss": ("report", 'what a loss of stability does: "report" (log it, list it in summary.json with its '
+                              'class: limit point or bifurcation); "stop" and "perturb" are not implemented yet'),
+    },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),
         "xdmf": (True, "write fields.xdmf for ParaView"),
@@ -115,6 +133,7 @@ FREE_TABLES = {("bc",), ("output", "probes"), ("mesh", "boundaries")}
 
 PHYSICS = ("mechanics", "diffusion", "heat")
 SCHEMES = ("bdf2", "euler")
+CONTINUATIONS = ("parameter", "arclength")
 KINDS = ("3d", "plane_strain", "axisymmetric")
 SHAPES = ("box", "layer", "disk", "file")
 ELEMENTS = ("hex", "quad", "tet", "tri")
