@@ -2,7 +2,7 @@
 
 On the free-swelling curve (Nv = 0.01, PNIPAM chi, mu = 0) the homogeneous state is
 unstable between the folds, where the drained bulk modulus K < 0 (the spinodal of
-MODEL.md): one negative eigenvalue, the homogeneous mode, whatever the mesh.  Short
+docs/model.md): one negative eigenvalue, the homogeneous mode, whatever the mesh.  Short
 waves in the bulk need the longitudinal modulus K + 4G/3 < 0 as well; then the number
 of negative eigenvalues of ``K phi = lambda M phi`` grows as the mesh is refined and
 lambda_min falls like 1/h^2.
