@@ -153,3 +153,22 @@ def test_checkpointed_state_continues_bit_identically():
     assert len(again) == len(states) - k
     for a, b in zip(again, states[k:]):
         assert a.t == b.t and np.array_equal(a.mu, b.mu) and a.inflow_integral == b.inflow_integral
+
+
+def test_on_the_layer_bdf2_mu_increments_keep_the_sign_pattern_of_implicit_euler(tmp_path):
+    # issue 9: the scheme must not ring in time; the layer scene, method 1, 8 Q2 cells
+    from splitgel.run.transient import TransientRun
+    from splitgel.scene import load_scene
+    from test_run_transient import ROOT
+
+    def sign_changes(scheme):
+        scene = load_scene(ROOT / "studies" / "layer_method1.toml",
+                           ["mesh.cells=[1, 8]", f'time.scheme="{scheme}"', "time.end=100.0"])
+        tr = TransientRun(scene)
+        mu = np.array([s.mu for _, s in tr.split.run(tr.initial_state())])
+        d = np.diff(mu, axis=0)
+        # increments below 1e-9 of the jump are solver noise, not a direction
+        big = np.abs(d) > 1e-9 * 0.016
+        return [int(np.sum(np.diff(np.sign(d[big[:, c], c])) != 0)) for c in range(mu.shape[1])]
+
+    assert sign_changes("bdf2") == sign_changes("euler")
