@@ -141,6 +141,29 @@ def test_residual_and_tangent_against_finite_differences(kind, order, make, bcs,
     assert abs(K - K.T).max() <= 1e-12 * abs(K).max()
 
 
+@pytest.mark.parametrize("order,make", [(1, lambda: distort(box([1, 1, 1], 2), 0.2, 2)),
+                                         (2, lambda: distort(box([1, 1, 1], 2), 0.2, 2)),
+                                         (2, lambda: box([1, 1, 1], 1, kind="tet"))])
+def test_structured_3d_tangent_equals_full_law_tangent(order, make):
+    # the 3-D element tangents use the law's three coefficients (kinematics.StructuredTangent);
+    # the reference is B^T (dS/dF) B with law.tangent, the code path the 2-D kinds still use
+    mesh = make()
+    ncell = mesh.t.shape[1]
+    rng = np.random.default_rng(11)
+    F0 = rng.uniform(2.0, 2.5, (3, ncell))  # per-element anisotropic F0: folded into the gradients
+    mech = GelMechanics(mesh, GEL, F0=F0, order=order, bcs={"xmin": "fixed"}, T_ref=290.0)
+    T, mu = rng.uniform(283.0, 305.0, ncell), rng.uniform(-0.02, 0.0, ncell)
+    u = mech.initial_guess(0.01 * rng.standard_normal(mech.ndofs))
+    F, _ = mech.kinematics(u)
+    assert mech._admissible(F) is None
+    mu_q, T_q, scale = mech._fields(mu, T)
+    new = mech._element_tangents(F, mu_q, T_q, scale)
+    ref = mech._element_tangents_generic(F, mu_q, T_q, scale)
+    assert mech._structured is not None
+    assert np.all(np.isfinite(ref)) and np.abs(ref).max() > 0
+    np.testing.assert_allclose(new, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
+
+
 @pytest.mark.parametrize("kind,order", [("3d", 1), ("3d", 2), ("plane_strain", 1), ("plane_strain", 2),
                                         ("axisymmetric", 1), ("axisymmetric", 2)])
 def test_patch_test_on_distorted_mesh(kind, order):

@@ -25,7 +25,7 @@ from ..material import law
 from ..material.params import Gel
 from .assembly import Scatter
 from .bcs import dirichlet
-from .kinematics import KINDS, deformation_gradient, operator, pairs
+from .kinematics import KINDS, StructuredTangent, deformation_gradient, operator, pairs
 from .newton import FactorCache, NewtonResult, newton
 from .solvers import _good, get_solver
 
@@ -105,6 +105,8 @@ class GelMechanics:
 
         self.pairs = pairs(kind, dim)
         self.op, self.dx = operator(self.sbasis, kind)
+        # 3-D tangents from the law's structure (2-D kinds: the generic B^T D B)
+        self._structured = StructuredTangent(self.sbasis, self.f0) if kind == "3d" else None
         sd = self.sbasis.element_dofs.T  # (nel, nb)
         self.gdofs = (dim * sd[:, :, None] + np.arange(dim)).reshape(self.nel, -1)
 
@@ -246,6 +248,20 @@ class GelMechanics:
         return self.scatter.matrix(self._element_tangents(F, mu, T, scale))
 
     def _element_tangents(self, F, mu, T, scale):
+        if self._structured is None:
+            return self._element_tangents_generic(F, mu, T, scale)
+        # the law's tangent is c0 I + ca (H x H)^T + cb H x H (law.tangent): its three
+        # coefficients suffice, see kinematics.StructuredTangent
+        _, J, H = law.kinematics(F)
+        g1 = law.m1(J, T, self.gel) - mu
+        w = scale * self.dx / self.J0
+        c0 = np.broadcast_to(self.gel.Nv * w, J.shape)
+        ca = (self.gel.Nv - J * g1) * w
+        cb = J * (g1 + J * law.m2(J, T, self.gel)) * w
+        return self._structured.element_matrices(H, c0, ca, cb)
+
+    def _element_tangents_generic(self, F, mu, T, scale):
+        """Element tangents from the full ``dS/dF`` (the 2-D kinds; the reference for 3-D)."""
         A = law.tangent(F, mu, T, self.gel)  # (3,3,3,3,nel,nqp)
         idx = [3 * i + K for (i, K) in self.pairs]
         A = A.reshape(9, 9, self.nel, self.nqp)[np.ix_(idx, idx)]

@@ -189,3 +189,71 @@ def operator(sbasis, kind):
         return SolidOperator(sbasis), sbasis.dx.copy()
     B, dx = gradient_operator(sbasis, kind)
     return DenseOperator(B), dx
+
+
+class StructuredTangent:
+    """Element tangents of the gel law in 3-D from its structure, without ``dS/dF``.
+
+    The law's tangent is ``A_iKjL = c0 d_ij d_KL + ca H_iL H_jK + cb H_iK H_jL``
+    (:func:`splitgel.material.law.tangent`, ``H = F^{-T}``).  With the scaled
+    scalar gradients ``g_a = F0 grad N_a`` (``F0`` diagonal, folded in once) and
+    ``h_a = H g_a`` the element matrix is
+
+        K[a i, b j] = sum_q c0 (g_a . g_b) d_ij + ca h_bi h_aj + cb h_ai h_bj,
+
+    i.e. three batched products over the quadrature points instead of
+    contracting the 81-entry ``A`` with ``B`` on both legs: on 8^3 Q2 and
+    16^3 Q1 hexes this is what makes assembly several times cheaper (see
+    ``validation/bench_scaling.py``), and it never forms the (3,3,3,3,nel,nqp)
+    array.
+
+    Parameters
+    ----------
+    sbasis : skfem.CellBasis
+        Scalar basis on a 3-D mesh.
+    f0 : ndarray, (3, nel, 1)
+        Diagonal of the initial stretch per element.
+    """
+
+    def __init__(self, sbasis, f0):
+        nb = sbasis.Nbfun
+        self.nel, self.nqp = sbasis.dx.shape
+        self.nb = nb
+        Gt = np.empty((self.nel, self.nqp, 3, nb))
+        for a in range(nb):
+            Gt[:, :, :, a] = sbasis.basis[a][0].grad.transpose(1, 2, 0)
+        Gt *= np.asarray(f0, dtype=float)[:, :, 0].T[:, None, :, None]
+        # (nel, nb, 3, nqp): h is written straight into the layout of the products below
+        self._Gq = np.ascontiguousarray(Gt.transpose(0, 3, 2, 1))
+        # (nel, nb, 3 nqp): the scalar (Laplacian-like) term is one product over (q, K)
+        self._Gz = np.ascontiguousarray(Gt.transpose(0, 3, 1, 2).reshape(self.nel, nb, -1))
+
+    def element_matrices(self, H, c0, ca, cb):
+        """Element tangents (nel, 3 nb, 3 nb), local dofs ``3 a + i``.
+
+        Parameters
+        ----------
+        H : ndarray, (3, 3, nel, nqp)
+            ``F^{-T}`` at the quadrature points.
+        c0, ca, cb : ndarray, (nel, nqp)
+            The three coefficients of the law's tangent times the integration weight.
+        """
+        nel, nqp, nb = self.nel, self.nqp, self.nb
+        Gq = self._Gq
+        # X[e, (a, i), q] = h_ai = H_iL g_La, rows ordered as the local dofs; nine
+        # elementwise products (numpy's stacked matmul is slow for 3x3 blocks)
+        X = np.empty((nel, nb, 3, nqp))
+        for i in range(3):
+            np.multiply(H[i, 0][:, None, :], Gq[:, :, 0, :], out=X[:, :, i, :])
+            X[:, :, i, :] += H[i, 1][:, None, :] * Gq[:, :, 1, :]
+            X[:, :, i, :] += H[i, 2][:, None, :] * Gq[:, :, 2, :]
+        X = X.reshape(nel, 3 * nb, nqp)
+        XT = X.transpose(0, 2, 1)
+        Ke = (X * cb[:, None, :]) @ XT
+        Y = ((X * ca[:, None, :]) @ XT).reshape(nel, nb, 3, nb, 3)
+        Ke = Ke.reshape(nel, nb, 3, nb, 3)
+        Ke += Y.transpose(0, 1, 4, 3, 2)  # ca term: K[a i, b j] = Y[a j, b i]
+        Z = (self._Gz * np.repeat(c0, 3, axis=1)[:, None, :]) @ self._Gz.transpose(0, 2, 1)
+        for i in range(3):
+            Ke[:, :, i, :, i] += Z
+        return Ke.reshape(nel, 3 * nb, 3 * nb)
