@@ -121,5 +121,121 @@ def test_pardiso_reuses_analysis_and_stays_exact(systems):
 
 def test_missing_optional_solver_message(monkeypatch):
     monkeypatch.setattr(solvers, "_have", lambda m: False)
-    assert "pardiso" not in solvers.available() and "cg-amg" not in solvers.available()
-    assert get_solver("auto") is solvers._superlu_symmetric
+    assert "pardiso" not in solvers.available() and "gmres-amg" not in solvers.available()
+    name, reason = solvers.choose(10 * solvers.AUTO_AMG_MIN)
+    assert name == "superlu" and "pyamg is not installed" in reason
+    K = sp.csr_matrix(np.array([[2.0, 1.0], [1.0, 2.0]]))
+    np.testing.assert_allclose(get_solver("auto")(K, np.array([3.0, 3.0])), [1.0, 1.0], rtol=1e-14)
+
+
+def _needs_amg():
+    return pytest.mark.skipif("gmres-amg" not in available_solvers(), reason="pyamg not installed")
+
+
+def test_auto_chooses_by_size_and_records_why(monkeypatch):
+    small = _mech("auto", n=2)
+    assert small.linear_choice["requested"] == "auto"
+    assert small.linear_choice["solver"] in ("superlu", "pardiso")
+    assert str(small.ndofs) in small.linear_choice["reason"]
+    assert _mech("superlu", n=2).linear_choice == {"requested": "superlu", "solver": "superlu",
+                                                    "reason": "requested", "dofs": small.ndofs}
+    if "gmres-amg" in available_solvers():
+        monkeypatch.setattr(solvers, "AUTO_AMG_MIN", 10)
+        monkeypatch.setattr(solvers, "AUTO_AMG_MIN_PARDISO", 10)
+        big = _mech("auto", n=2)
+        assert big.linear_choice["solver"] == "gmres-amg" and big.solver_name == "gmres-amg"
+        assert isinstance(big.solve_linear, solvers.AMGKrylov)
+        # 2-D systems stay direct (nested-dissection fill is moderate there)
+        assert solvers.choose(10**6, dim=2)[0] in ("superlu", "pardiso")
+
+
+def test_rigid_modes_follow_the_current_configuration():
+    # a free body at its free-swelling state (303 K) rotated by 60 degrees: stress-free, so
+    # the tangent there annihilates the rigid motions of the *rotated* body, not of the mesh
+    m = GelMechanics(box([1, 1, 1], 2), Gel(Nv=0.01), F0=2.200703, order=2, bcs={}, T_ref=303.0)
+    X = m.sbasis.doflocs
+    c, s_ = np.cos(np.pi / 3), np.sin(np.pi / 3)
+    R = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    u = (R @ X - X).T.ravel()
+    r, bad = m.residual(u, 0.0, 303.0)
+    assert bad is None and np.linalg.norm(r) < 1e-6 * m.force_scale
+    K = m.tangent(u, 0.0, 303.0)
+    B_now, B_mesh = m._rigid_modes(u), m._rigid_modes()
+    assert B_now.shape == (m.ndofs, 6)
+    scale = abs(K).max() * np.linalg.norm(B_now, axis=0)
+    assert np.all(np.linalg.norm(K @ B_now, axis=0) < 1e-5 * scale)
+    # rotations about the mesh state are not null modes of the rotated body (so the test can fail)
+    assert np.any(np.linalg.norm(K @ B_mesh, axis=0) > 1e-2 * scale)
+
+
+@_needs_amg()
+def test_gmres_amg_reuses_its_hierarchy_and_stays_exact(systems):
+    K, b, B = systems[302.0]
+    solve = get_solver("gmres-amg", near_nullspace=B)
+    x1 = solve(K, b)
+    assert solve.last["setup"] and not solve.last["fallback"] and solve.stats["amg_setups"] == 1
+    K2 = sp.csr_matrix(K, copy=True)
+    rows = np.repeat(np.arange(K2.shape[0]), np.diff(K2.indptr))
+    f = 1.0 + 0.02 * np.cos(np.arange(K2.shape[0]))
+    K2.data *= f[rows] * f[K2.indices]  # a nearby tangent (the next Newton iteration)
+    x2 = solve(K2, b)
+    assert solve.last["reused"] and solve.stats["amg_setups"] == 1
+    assert solve.stats["linear_solves"] == 2 and solve.stats["factorizations"] == 0
+    assert solve.stats["krylov_iterations"] >= 2
+    for M, x in ((K, x1), (K2, x2)):
+        ref = sp.linalg.spsolve(sp.csc_matrix(M), b)
+        assert np.linalg.norm(x - ref) <= 1e-7 * np.linalg.norm(ref)
+    solve.forget()
+    solve(K2, b)
+    assert solve.last["setup"] and solve.stats["amg_setups"] == 2
+
+
+@_needs_amg()
+def test_gmres_amg_falls_back_when_krylov_fails(systems, monkeypatch):
+    K, b, B = systems[302.0]
+    solve = get_solver("gmres-amg", near_nullspace=B)
+    solve.max_iterations = 2  # cannot reach 1e-10 in two iterations: the direct solver answers
+    x = solve(K, b)
+    assert solve.last["fallback"] and solve.stats["direct_fallbacks"] == 1
+    assert solve.stats["factorizations"] >= 1
+    ref = sp.linalg.spsolve(sp.csc_matrix(K), b)
+    assert np.linalg.norm(x - ref) <= 1e-8 * np.linalg.norm(ref)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_newton_after_large_temperature_jump(name):
+    # 303 -> 285 K from the 303 K state: the first tangents are indefinite; every solver
+    # (GMRES converging or falling back) must retrace SuperLU's Newton path
+    ref = _mech("superlu", n=3).solve(0.0, 285.0)
+    m = _mech(name, n=3)
+    res = m.solve(0.0, 285.0)
+    assert ref.converged and res.converged
+    assert res.iterations == ref.iterations
+    r0, r1 = np.array(ref.residual_norms), np.array(res.residual_norms)
+    big = r0 > 1e-6 * r0[0]
+    np.testing.assert_allclose(r1[big], r0[big], rtol=1e-5)
+    np.testing.assert_allclose(res.u, ref.u, rtol=0, atol=1e-9)
+    assert m.counters["linear_solves"] == res.linear_solves == res.iterations
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_counters_add_up(name):
+    m = _mech(name, n=3)
+    r1 = m.solve(0.0, 300.0)
+    r2 = m.solve(0.0, 298.0, u0=r1.u)
+    c = m.counters
+    assert c["linear_solves"] == r1.linear_solves + r2.linear_solves == r1.iterations + r2.iterations
+    assert c["factorizations"] == r1.factorizations + r2.factorizations
+    assert c["krylov_iterations"] == r1.krylov_iterations + r2.krylov_iterations
+    if m.solver_name in ("gmres-amg", "cg-amg"):
+        assert c["krylov_iterations"] > 0 and c["amg_setups"] >= 1
+        assert c["factorizations"] >= c["direct_fallbacks"]
+    else:
+        assert c["factorizations"] == c["linear_solves"] and c["krylov_iterations"] == 0
+    # modified Newton: one kept factorisation serves several solves
+    mm = _mech("superlu", n=3)
+    assert mm.reuse_factorization(True)
+    a = mm.solve(0.0, 300.0)
+    b = mm.solve(0.0, 299.5, u0=a.u)
+    assert mm.counters["linear_solves"] == a.linear_solves + b.linear_solves
+    assert mm.counters["factorizations"] == a.factorizations + b.factorizations < mm.counters["linear_solves"]

@@ -27,7 +27,7 @@ from .assembly import Scatter
 from .bcs import dirichlet
 from .kinematics import KINDS, StructuredTangent, deformation_gradient, operator, pairs
 from .newton import FactorCache, NewtonResult, newton
-from .solvers import _good, get_solver
+from .solvers import STAT_KEYS, _good, choose, get_solver
 
 log = logging.getLogger(__name__)
 
@@ -66,8 +66,11 @@ class GelMechanics:
     T_ref : float, optional
         Temperature of the energy scale kT_ref/nu; default: the T of the first solve.
     solver : str or callable
-        ``"superlu"`` (default), ``"superlu-colamd"``, ``"cg-amg"``
-        (needs pyamg) or ``callable(A, b) -> x``.
+        ``"superlu"`` (default), ``"superlu-colamd"``, ``"pardiso"`` (needs
+        pypardiso), ``"gmres-amg"``, ``"cg-amg"`` (need pyamg), ``"auto"``
+        (chosen by the number of unknowns, see
+        :func:`splitgel.mechanics.solvers.choose`; the choice is in
+        :attr:`linear_choice`) or ``callable(A, b) -> x``.
     intorder : int, optional
         Quadrature degree; default 2 for order 1 and 4 for order 2.
     rtol : float
@@ -76,6 +79,17 @@ class GelMechanics:
     du_tol : float
         Tolerance on the last increment, relative to the mesh size.
     maxiter : int
+
+    Attributes
+    ----------
+    linear_choice : dict
+        ``{"requested", "solver", "reason", "dofs"}``: the linear solver used
+        and why (for ``"auto"``: the size rule; a run records it).
+    counters : dict
+        Work done by all solves so far: ``linear_solves``, ``factorizations``
+        (direct ones, fallbacks included), ``krylov_iterations``,
+        ``amg_setups``, ``direct_fallbacks``; :meth:`solve` also puts the
+        counts of that solve on its :class:`NewtonResult`.
     """
 
     def __init__(self, mesh, gel: Gel, F0=1.0, kind="3d", order=1, bcs=None, T_ref=None,
@@ -120,8 +134,21 @@ class GelMechanics:
         self.free = np.ones(self.ndofs, bool)
         self.free[self.dirichlet_dofs] = False
         self.scatter = Scatter(self.gdofs, self.ndofs, self.dirichlet_dofs)
-        self.solver_name = solver if isinstance(solver, str) else getattr(solver, "__name__", "callable")
-        self.solve_linear = get_solver(solver, near_nullspace=self._rigid_modes() if solver == "cg-amg" else None)
+        requested = solver if isinstance(solver, str) else getattr(solver, "__name__", "callable")
+        if solver == "auto":
+            solver, reason = choose(self.ndofs, dim)
+        else:
+            reason = "requested"
+        self.solver_name = solver if isinstance(solver, str) else requested
+        self.linear_choice = {"requested": requested, "solver": self.solver_name, "reason": reason,
+                              "dofs": int(self.ndofs)}
+        log.info("mechanics linear solver: %s (%s)", self.solver_name, reason)
+        # AMG's near-null space: rigid-body modes of the configuration of the tangent
+        # being solved (set by solve()), evaluated when a hierarchy is built
+        self._config = None
+        self.solve_linear = get_solver(solver, near_nullspace=lambda: self._rigid_modes(self._config),
+                                       blocksize=dim)
+        self.counters = dict.fromkeys(STAT_KEYS, 0)
         # modified Newton (kept SuperLU factorisation between iterations and solves): the
         # fixed-stress loop changes mu a little per call, so one factorisation often serves
         # many solves; the stopping test is full Newton's
@@ -159,15 +186,23 @@ class GelMechanics:
                 u[:, k] = (lam / np.mean(self.f0[k]) - 1.0) * self.sbasis.doflocs[k]
         return u.ravel()
 
-    def _rigid_modes(self):
+    def _rigid_modes(self, u=None):
+        """Rigid-body modes (ndofs, nmodes) of the configuration ``X + u`` at every dof location.
+
+        Axisymmetric meshes: the two translations only (a rotation in the r-z
+        plane is not a motion of the body of revolution; a radial translation
+        is kept as a smooth low-energy candidate for AMG).
+        """
         x = self.sbasis.doflocs
+        if u is not None:
+            x = x + np.asarray(u).reshape(-1, self.dim).T
         n = x.shape[1]
         modes = []
         for c in range(self.dim):
             m = np.zeros((n, self.dim))
             m[:, c] = 1.0
             modes.append(m.ravel())
-        rot = [(0, 1)] if self.dim == 2 else [(0, 1), (1, 2), (0, 2)]
+        rot = [] if self.kind == "axisymmetric" else [(0, 1)] if self.dim == 2 else [(0, 1), (1, 2), (0, 2)]
         for i, j in rot:
             m = np.zeros((n, self.dim))
             m[:, i], m[:, j] = -x[j], x[i]
@@ -280,9 +315,16 @@ class GelMechanics:
 
     # -- solve ----------------------------------------------------------------------
     def forget_factorizations(self):
-        """Drop the kept tangent factorisation (the next Newton step factorises afresh)."""
+        """Drop the kept tangent factorisation or AMG hierarchy (the next solve starts afresh).
+
+        The transient driver calls this at every step so that a step depends on its
+        start state alone (a resumed run repeats the original bit for bit).
+        """
         if self._factors is not None:
             self._factors.clear()
+        forget = getattr(self.solve_linear, "forget", None)
+        if forget is not None:
+            forget()
 
     def reuse_factorization(self, on=True) -> bool:
         """Switch modified Newton on (kept SuperLU factorisation; ``"superlu"`` only).
@@ -336,14 +378,35 @@ class GelMechanics:
             T = self.T_ref
         self._fields(mu, T)  # validates and fixes T_ref
         u = self.initial_guess(u0)
+
+        def tangent(v):
+            self._config = v  # AMG's rigid-body modes follow the configuration
+            return self.tangent(v, mu, T)
+        stats = getattr(self.solve_linear, "stats", None)
+        before = dict(stats) if stats is not None else None
         with np.errstate(invalid="ignore", divide="ignore"):
-            res = newton(lambda v: self.residual(v, mu, T), lambda v: self.tangent(v, mu, T),
+            res = newton(lambda v: self.residual(v, mu, T), tangent,
                          self.solve_linear, u, self.free, self.rtol * self.force_scale,
                          self.du_tol, maxiter or self.maxiter, cache=self._factors)
         if not res.converged and self._factors is not None:
             self._factors.clear()
+        self._count(res, stats, before)
         log.debug("solve at T=%s mu=%s: %s", np.mean(T), np.mean(mu), res.message)
         return res
+
+    def _count(self, res, stats, before):
+        """Put this solve's linear-algebra counts on ``res`` and add them to :attr:`counters`."""
+        if stats is not None and self._factors is None:
+            delta = {k: stats[k] - before[k] for k in STAT_KEYS}
+            res.factorizations = delta["factorizations"]
+        else:
+            # kept factorisations (newton counts them) or a bare callable (a solve is a factorisation)
+            delta = dict.fromkeys(STAT_KEYS, 0)
+            delta["factorizations"] = res.factorizations
+        delta["linear_solves"] = res.linear_solves  # newton's count: kept-factor solves included
+        res.krylov_iterations = delta["krylov_iterations"]
+        for k in STAT_KEYS:
+            self.counters[k] += delta[k]
 
     # -- output ---------------------------------------------------------------------
     def _mean(self, q):

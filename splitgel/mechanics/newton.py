@@ -41,8 +41,13 @@ class NewtonResult:
     increment_norms: list = field(default_factory=list)
     time_assembly: float = 0.0
     time_solve: float = 0.0
-    #: tangent factorisations done (modified Newton: fewer than ``iterations``)
+    #: tangent factorisations done (modified Newton: fewer than ``iterations``; an
+    #: iterative solver: its direct fallbacks only)
     factorizations: int = 0
+    #: linear solves done (with a kept factorisation: more than ``factorizations``)
+    linear_solves: int = 0
+    #: Krylov iterations of those solves (0 for direct solvers)
+    krylov_iterations: int = 0
     message: str = ""
     where: dict = field(default_factory=dict)
 
@@ -120,6 +125,7 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
         if cache is not None and not fresh_needed:
             # modified step with the kept factorisation: accept only a good contraction
             t1 = time.perf_counter()
+            res.linear_solves += 1
             try:
                 du = np.asarray(cache.lu.solve(-r)).ravel()
                 ok = bool(np.all(np.isfinite(du)))
@@ -152,6 +158,7 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
         t0 = time.perf_counter()
         K = tangent(u)
         t1 = time.perf_counter()
+        res.linear_solves += 1
         try:
             if cache is not None:
                 cache.lu = None

@@ -19,17 +19,31 @@ the symbolic analysis is kept and reused.  A poor residual is retried with a
 fresh analysis; a failure falls back to ``"superlu"``.  The last factor stays
 in MKL's memory until the next solve or :func:`release_pardiso`.
 
-``"auto"`` is ``"pardiso"`` where pypardiso is installed and the system has at
-least ``AUTO_PARDISO_MIN`` unknowns, else ``"superlu"`` (at 2187 dofs the two
-are equally fast).
+``"gmres-amg"`` is GMRES (scipy, restarted) preconditioned by one V-cycle of
+smoothed-aggregation AMG (``pyamg``) built on 3x3 nodal blocks, with the rigid-body
+modes of the *current* configuration ``X + u`` at every dof location (Q2 mid-side
+and centre nodes included) as near-null space.  Its set-up costs about one Krylov
+solve, so the hierarchy is kept and reused as the preconditioner of later tangents
+(the next Newton iterations, the next solves of a transient run) while it still
+converges in at most about twice the iterations it took when fresh; then it is
+rebuilt from the current tangent and configuration.  Its cost grows about linearly
+with the number of unknowns where a sparse direct factorisation grows much faster
+in 3-D (fill and time), see ``validation/bench_scaling.py``.  The Krylov solve is
+stopped early when its rate cannot reach the tolerance within the iteration cap;
+a tangent that is indefinite (the first Newton iterations after a large
+temperature jump) usually stalls it, and the solve then falls back to
+``"superlu"``.  ``"cg-amg"`` is the same preconditioner with conjugate gradients
+and no reuse (it breaks down on indefinite tangents; kept for comparison).
 
-``"cg-amg"`` is conjugate gradients with a smoothed-aggregation AMG
-preconditioner and rigid-body modes (``pyamg``, optional).  On these
-benchmarks its set-up alone costs about as much as a SuperLU factorisation, so
-it is not faster here; and CG breaks down on indefinite tangents (the first
-Newton iteration after a large temperature jump has negative eigenvalues), in
-which case, or when it does not reach its tolerance, the solve falls back to
-``"superlu"``.
+``"auto"`` chooses by the size of the system (:func:`choose`): ``"gmres-amg"``
+for 3-D systems from ``AUTO_AMG_MIN`` unknowns on (pyamg installed), below that
+``"pardiso"`` where pypardiso is installed and the system has at least
+``AUTO_PARDISO_MIN`` unknowns, else ``"superlu"``.  The choice and its reason are
+returned so that a run can record them.
+
+Every solver returned by :func:`get_solver` for a name keeps ``stats``: linear
+solves, factorisations (direct solves and direct fallbacks), Krylov iterations,
+AMG set-ups and direct fallbacks.
 """
 
 from __future__ import annotations
@@ -49,6 +63,21 @@ log = logging.getLogger(__name__)
 #: "auto" uses pardiso from this many unknowns on (at 2187 dofs SuperLU was as fast)
 AUTO_PARDISO_MIN = 4000
 
+#: "auto" uses gmres-amg for 3-D systems from this many unknowns on (crossover with
+#: SuperLU measured by validation/bench_scaling.py on 2 shared cores)
+AUTO_AMG_MIN = 40000
+
+#: the same with pypardiso installed (PARDISO is 2.4-3.5x faster than SuperLU at
+#: 14.7k dofs; not measured against AMG here: an estimate from that ratio)
+AUTO_AMG_MIN_PARDISO = 120000
+
+STAT_KEYS = ("linear_solves", "factorizations", "krylov_iterations", "amg_setups", "direct_fallbacks")
+
+
+def new_stats():
+    """Zeroed solver counters (see :data:`STAT_KEYS`)."""
+    return dict.fromkeys(STAT_KEYS, 0)
+
 #: relative residual below which a solution is accepted without the fallback
 ACCEPT = 1e-8
 
@@ -57,20 +86,36 @@ def _good(A, x, b, tol=ACCEPT):  # also used by gel_mechanics._SymmetricLU: keep
     return bool(np.all(np.isfinite(x)) and np.linalg.norm(A @ x - b) <= tol * np.linalg.norm(b))
 
 
-def _superlu_symmetric(A, b):
+def _superlu_symmetric(A, b, stats=None):
     A = sp.csc_matrix(A)
     try:
+        if stats is not None:
+            stats["factorizations"] += 1
         x = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                       options={"SymmetricMode": True}).solve(b)
         if _good(A, x, b):
             return x
     except RuntimeError:  # exactly singular pivot
         pass
-    return _superlu_colamd(A, b)
+    return _superlu_colamd(A, b, stats)
 
 
-def _superlu_colamd(A, b):
+def _superlu_colamd(A, b, stats=None):
+    if stats is not None:
+        stats["factorizations"] += 1
     return spla.spsolve(sp.csc_matrix(A), b, permc_spec="COLAMD")
+
+
+class _Direct:
+    """A direct solver ``(A, b) -> x`` that counts its solves and factorisations."""
+
+    def __init__(self, fn, name):
+        self.fn, self.name, self.stats = fn, name, new_stats()
+        self.__name__ = name
+
+    def __call__(self, A, b):
+        self.stats["linear_solves"] += 1
+        return self.fn(A, b, self.stats)
 
 
 def _have(module):
@@ -102,7 +147,7 @@ def _pardiso_call(solver, A, b, reuse):
 def _pardiso_factory():
     import pypardiso  # optional; see module docstring
 
-    def pardiso(A, b):
+    def pardiso(A, b, stats=None):
         global _PARDISO, _PARDISO_PATTERN
         if _PARDISO is None:
             _PARDISO = pypardiso.PyPardisoSolver(mtype=11)
@@ -117,6 +162,8 @@ def _pardiso_factory():
         # until the next call or release_pardiso().
         for reuse in ((True, False) if key == _PARDISO_PATTERN else (False,)):
             try:
+                if stats is not None:
+                    stats["factorizations"] += 1
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")  # pypardiso's conversion notes
                     x = np.asarray(_pardiso_call(solver, A, b, reuse)).ravel()
@@ -128,7 +175,9 @@ def _pardiso_factory():
                 log.info("pardiso failed (%s)", exc)
                 release_pardiso()
         log.info("pardiso: falling back to SuperLU")
-        return _superlu_symmetric(A, b)
+        if stats is not None:
+            stats["direct_fallbacks"] += 1
+        return _superlu_symmetric(A, b, stats)
     return pardiso
 
 
@@ -143,24 +192,153 @@ def release_pardiso():
             pass
 
 
-def _cg_amg_factory(near_nullspace=None, tol=1e-10, maxiter=200):
+def _modes(near_nullspace):
+    return near_nullspace() if callable(near_nullspace) else near_nullspace
+
+
+def _hierarchy(A, near_nullspace, blocksize):
     import pyamg  # optional; see module docstring
 
-    def cg_amg(A, b):
-        A = sp.csr_matrix(A)
+    A = sp.csr_matrix(A)
+    if blocksize > 1 and A.shape[0] % blocksize == 0:
+        # nodal aggregation: the components of a node stay together (elasticity)
+        A = A.tobsr(blocksize=(blocksize, blocksize))
+    return pyamg.smoothed_aggregation_solver(A, B=_modes(near_nullspace), symmetry="symmetric")
+
+
+class _Stalled(Exception):
+    """Raised from the Krylov callback to stop a solve that will not converge in time."""
+
+
+class AMGKrylov:
+    """GMRES preconditioned by smoothed-aggregation AMG, hierarchy kept across solves.
+
+    Parameters
+    ----------
+    near_nullspace : ndarray (ndofs, nmodes) or callable() -> ndarray, optional
+        Near-null space of the operator (rigid-body modes); a callable is
+        evaluated at each set-up, so that the modes follow the configuration.
+    blocksize : int
+        Unknowns per node (aggregation on nodal blocks).
+    tol : float
+        Relative residual ``||A x - b|| / ||b||`` asked of GMRES.
+    restart : int
+    max_iterations : int
+        Krylov iterations at most for one solve with a fresh hierarchy.
+    reuse : bool
+        Keep the hierarchy for later matrices (same shape) while it works:
+        with a kept hierarchy a solve may take at most ``reuse_factor`` times
+        (and 10 more than) the iterations of its fresh solve, else the
+        hierarchy is rebuilt from the current matrix.
+    accel : {"gmres", "cg"}
+
+    Attributes
+    ----------
+    stats : dict
+        Counters, see :data:`STAT_KEYS`.
+    last : dict
+        The last solve: ``iterations``, ``reused``, ``setup`` (a hierarchy was
+        built), ``fallback`` (the direct solver answered).
+    """
+
+    def __init__(self, near_nullspace=None, blocksize=1, tol=1e-10, restart=50, max_iterations=150,
+                 reuse=True, reuse_factor=2.0, accel="gmres"):
+        import pyamg  # noqa: F401 - fail at construction if missing
+
+        self.near_nullspace, self.blocksize = near_nullspace, int(blocksize)
+        self.tol, self.restart, self.max_iterations = float(tol), int(restart), int(max_iterations)
+        self.reuse, self.reuse_factor, self.accel = bool(reuse), float(reuse_factor), accel
+        self.__name__ = "gmres-amg" if accel == "gmres" else "cg-amg"
+        self.stats = new_stats()
+        self.last = {}
+        self._ml = None
+        self._fresh_iterations = None
+        # back-off after a fallback: the next tangents (same Newton solve, same
+        # temperature jump) are likely indefinite too, so the next 1, 2, 4, ... solves
+        # go straight to the direct solver instead of paying set-up and a stalled GMRES
+        self._skip, self._backoff = 0, 1
+
+    def forget(self):
+        """Drop the kept hierarchy and the fallback back-off (the next solve builds one)."""
+        self._ml = None
+        self._skip, self._backoff = 0, 1
+
+    def _krylov(self, A, b, ml, limit):
+        """``(x, iterations)``; ``x`` is None if it did not reach the tolerance within ``limit``."""
+        count = [0, None]
+
+        def monitor(r):
+            # r: GMRES's (preconditioned) residual estimate; CG passes the iterate
+            count[0] += 1
+            if count[0] >= limit:
+                raise _Stalled
+            if self.accel != "gmres":
+                return
+            if count[1] is None:
+                count[1] = r
+            elif count[0] >= 20 and r > 0:
+                # stop early when the average rate so far needs far more than the cap
+                rate = (r / count[1]) ** (1.0 / (count[0] - 1))
+                if rate >= 1.0 or np.log(self.tol) / np.log(rate) > 2 * limit:
+                    raise _Stalled
+        M = ml.aspreconditioner(cycle="V")
+        x = None
         try:
-            ml = pyamg.smoothed_aggregation_solver(A, B=near_nullspace, symmetry="symmetric")
-            # pyamg's CG re-enables its own warnings ("Indefinite matrix detected")
-            # at each call, so they are recorded and dropped rather than filtered.
-            with warnings.catch_warnings(record=True):
-                x = ml.solve(b, tol=tol, accel="cg", maxiter=maxiter)
-            if _good(A, x, b, max(ACCEPT, 10 * tol)):
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # pyamg/scipy notes on indefinite matrices
+                if self.accel == "gmres":
+                    x, info = spla.gmres(A, b, rtol=self.tol, atol=0.0, restart=self.restart,
+                                         maxiter=limit // self.restart + 2, M=M, callback=monitor,
+                                         callback_type="pr_norm")
+                else:
+                    x, info = spla.cg(A, b, rtol=self.tol, atol=0.0, maxiter=limit, M=M, callback=monitor)
+            if info != 0 or not _good(A, x, b, max(ACCEPT, 10 * self.tol)):
+                x = None
+        except _Stalled:
+            x = None
+        self.stats["krylov_iterations"] += count[0]
+        return x, count[0]
+
+    def __call__(self, A, b):
+        self.stats["linear_solves"] += 1
+        A = sp.csr_matrix(A)
+        b = np.asarray(b, dtype=float)
+        self.last = {"iterations": 0, "reused": False, "setup": False, "fallback": False}
+        if self._skip > 0:
+            self._skip -= 1
+            return self._direct(A, b)
+        if self.reuse and self._ml is not None and self._ml.levels[0].A.shape == A.shape:
+            limit = int(min(self.max_iterations,
+                            max(self.reuse_factor * self._fresh_iterations, self._fresh_iterations + 10)))
+            x, its = self._krylov(A, b, self._ml, limit)
+            self.last["iterations"] += its
+            if x is not None:
+                self.last["reused"] = True
                 return x
-            log.info("cg-amg did not converge (indefinite tangent?), falling back to SuperLU")
-        except Exception as exc:
-            log.info("cg-amg failed (%s), falling back to SuperLU", exc)
-        return _superlu_symmetric(A, b)
-    return cg_amg
+            log.debug("%s: kept hierarchy needed more than %d iterations, rebuilding", self.__name__, limit)
+        self._ml = None
+        try:
+            ml = _hierarchy(A, self.near_nullspace, self.blocksize)
+            self.stats["amg_setups"] += 1
+            self.last["setup"] = True
+            x, its = self._krylov(A, b, ml, self.max_iterations)
+            self.last["iterations"] += its
+            if x is not None:
+                if self.reuse:
+                    self._ml, self._fresh_iterations = ml, max(its, 1)
+                self._backoff = 1
+                return x
+            log.info("%s did not converge in %d iterations (indefinite tangent?), falling back to SuperLU",
+                     self.__name__, its)
+        except Exception as exc:  # noqa: BLE001 - any set-up trouble: the direct solver answers
+            log.info("%s failed (%s), falling back to SuperLU", self.__name__, exc)
+        self._skip, self._backoff = self._backoff, min(2 * self._backoff, 8)
+        return self._direct(A, b)
+
+    def _direct(self, A, b):
+        self.stats["direct_fallbacks"] += 1
+        self.last["fallback"] = True
+        return _superlu_symmetric(A, b, self.stats)
 
 
 def available():
@@ -169,47 +347,105 @@ def available():
     if _have("pypardiso"):
         names.append("pardiso")
     if _have("pyamg"):
-        names.append("cg-amg")
+        names += ["gmres-amg", "cg-amg"]
     return names
 
 
-def get_solver(solver, near_nullspace=None):
+def choose(ndofs, dim=3):
+    """The solver ``"auto"`` uses for a system of ``ndofs`` unknowns, and why.
+
+    Returns
+    -------
+    name : str
+    reason : str
+    """
+    ndofs = int(ndofs)
+    pardiso = _have("pypardiso")
+    amg_min = AUTO_AMG_MIN_PARDISO if pardiso else AUTO_AMG_MIN
+    if dim == 3 and ndofs >= amg_min and _have("pyamg"):
+        return "gmres-amg", (f"{ndofs} unknowns >= {amg_min} (3-D): AMG-preconditioned GMRES grows about "
+                             f"linearly, a direct factorisation faster in time and memory")
+    if pardiso and ndofs >= AUTO_PARDISO_MIN:
+        return "pardiso", f"{ndofs} unknowns >= {AUTO_PARDISO_MIN} and pypardiso installed"
+    if dim != 3:
+        return "superlu", f"{ndofs} unknowns in 2-D: direct factorisation fill stays moderate"
+    why = f"{ndofs} unknowns < {amg_min}: a direct factorisation is as fast or faster"
+    if ndofs >= amg_min:
+        why = f"{ndofs} unknowns but pyamg is not installed"
+    return "superlu", why
+
+
+class _Auto:
+    """``"auto"`` for callers that do not know the size in advance: chooses per matrix."""
+
+    def __init__(self, near_nullspace=None, blocksize=3):
+        self.near_nullspace, self.blocksize = near_nullspace, blocksize
+        self._solvers = {}
+        self.choice = None
+        self.__name__ = "auto"
+
+    @property
+    def stats(self):
+        out = new_stats()
+        for s in self._solvers.values():
+            for k in STAT_KEYS:
+                out[k] += s.stats[k]
+        return out
+
+    def forget(self):
+        """Drop what the solvers keep (AMG hierarchies)."""
+        for s in self._solvers.values():
+            if hasattr(s, "forget"):
+                s.forget()
+
+    def __call__(self, A, b):
+        name, reason = choose(A.shape[0], 3 if self.blocksize == 3 else 2)
+        self.choice = {"solver": name, "reason": reason}
+        if name not in self._solvers:
+            self._solvers[name] = get_solver(name, self.near_nullspace, self.blocksize)
+        return self._solvers[name](A, b)
+
+
+def get_solver(solver, near_nullspace=None, blocksize=3):
     """A callable ``(A, b) -> x`` for a name or a callable.
 
     Parameters
     ----------
     solver : str or callable
-        ``"superlu"``, ``"superlu-colamd"``, ``"pardiso"``, ``"cg-amg"``,
-        ``"auto"`` (pardiso if installed and the system is large, else superlu)
-        or a callable.
-    near_nullspace : ndarray, optional
-        Rigid-body modes (ndofs, nmodes) for AMG.
+        ``"superlu"``, ``"superlu-colamd"``, ``"pardiso"``, ``"gmres-amg"``,
+        ``"cg-amg"``, ``"auto"`` (by size per matrix, see :func:`choose`) or a
+        callable (returned as it is).
+    near_nullspace : ndarray or callable, optional
+        Rigid-body modes (ndofs, nmodes) for AMG, or a callable giving them
+        at each hierarchy set-up.
+    blocksize : int
+        Unknowns per node (AMG aggregation).
+
+    Returns
+    -------
+    callable
+        For a name: an object with ``stats`` (:data:`STAT_KEYS`).
     """
     if callable(solver):
         return solver
     if solver == "auto":
-        if not _have("pypardiso"):
-            return _superlu_symmetric
-        pardiso = _pardiso_factory()
-
-        def auto(A, b):
-            # below a few thousand dofs SuperLU is as fast and has no set-up cost
-            return (pardiso if A.shape[0] >= AUTO_PARDISO_MIN else _superlu_symmetric)(A, b)
-        return auto
+        return _Auto(near_nullspace, blocksize)
     if solver == "superlu":
-        return _superlu_symmetric
+        return _Direct(_superlu_symmetric, "superlu")
     if solver == "superlu-colamd":
-        return _superlu_colamd
+        return _Direct(_superlu_colamd, "superlu-colamd")
     if solver == "pardiso":
         try:
-            return _pardiso_factory()
+            return _Direct(_pardiso_factory(), "pardiso")
         except ImportError:
             raise InputError("solver 'pardiso' needs pypardiso (pip install splitgel[pardiso]), "
                              "which is not installed") from None
-    if solver == "cg-amg":
+    if solver in ("gmres-amg", "cg-amg"):
         try:
-            return _cg_amg_factory(near_nullspace)
+            if solver == "cg-amg":
+                return AMGKrylov(near_nullspace, blocksize, tol=1e-10, max_iterations=200, reuse=False, accel="cg")
+            return AMGKrylov(near_nullspace, blocksize)
         except ImportError:
-            raise InputError("solver 'cg-amg' needs pyamg, which is not installed") from None
+            raise InputError(f"solver {solver!r} needs pyamg, which is not installed") from None
     raise InputError(f"unknown linear solver {solver!r}; available: {', '.join(available() + ['auto'])} "
                      "or a callable")
