@@ -122,7 +122,7 @@ def test_pardiso_reuses_analysis_and_stays_exact(systems):
 def test_missing_optional_solver_message(monkeypatch):
     monkeypatch.setattr(solvers, "_have", lambda m: False)
     assert "pardiso" not in solvers.available() and "gmres-amg" not in solvers.available()
-    name, reason = solvers.choose(10 * solvers.AUTO_AMG_MIN)
+    name, reason = solvers.choose(10 * solvers.AUTO_AMG_MIN[1])
     assert name == "superlu" and "pyamg is not installed" in reason
     K = sp.csr_matrix(np.array([[2.0, 1.0], [1.0, 2.0]]))
     np.testing.assert_allclose(get_solver("auto")(K, np.array([3.0, 3.0])), [1.0, 1.0], rtol=1e-14)
@@ -140,13 +140,17 @@ def test_auto_chooses_by_size_and_records_why(monkeypatch):
     assert _mech("superlu", n=2).linear_choice == {"requested": "superlu", "solver": "superlu",
                                                     "reason": "requested", "dofs": small.ndofs}
     if "gmres-amg" in available_solvers():
-        monkeypatch.setattr(solvers, "AUTO_AMG_MIN", 10)
-        monkeypatch.setattr(solvers, "AUTO_AMG_MIN_PARDISO", 10)
+        monkeypatch.setattr(solvers, "AUTO_AMG_MIN", {1: 10, 2: 10})
         big = _mech("auto", n=2)
         assert big.linear_choice["solver"] == "gmres-amg" and big.solver_name == "gmres-amg"
         assert isinstance(big.solve_linear, solvers.AMGKrylov)
         # 2-D systems stay direct (nested-dissection fill is moderate there)
         assert solvers.choose(10**6, dim=2)[0] in ("superlu", "pardiso")
+    # Q2 switches later than Q1 (denser rows, more Krylov iterations: bench_scaling)
+    if "gmres-amg" in available_solvers() and "pardiso" not in available_solvers():
+        monkeypatch.undo()
+        assert solvers.choose(60000, 3, order=1)[0] == "gmres-amg"
+        assert solvers.choose(60000, 3, order=2)[0] == "superlu"
 
 
 def test_rigid_modes_follow_the_current_configuration():

@@ -12,7 +12,7 @@ iteration above is its slowest).  Targets
 (reported, not asserted): < 2 s per iteration for Q1, < 3 s for Q2 on a 2-core
 machine (wall time; the CPU time of the solve is reported too, a load-independent
 figure for the single-threaded solvers).  Solvers: ``superlu`` (scipy), ``pardiso`` (optional pypardiso/MKL),
-``cg-amg`` (optional pyamg); ``superlu-colamd`` only in the quick run (it is
+``gmres-amg`` and ``cg-amg`` (pyamg; growth with the mesh size: ``bench_scaling``); ``superlu-colamd`` only in the quick run (it is
 known to be 2-4x slower).
 """
 
@@ -78,7 +78,7 @@ def run(out: Path, quick: bool = False) -> Report:
     per = "; ".join(f"{r['mesh']} Q{r['order']} {r['solver']}: {r['iteration_s']:.2f} s "
                     f"(solve {r['solve_s']:.2f} s wall, {r['solve_cpu_s']:.2f} s CPU), Newton 303->300 K {r['newton_iterations']} it "
                     f"{r['newton_s']:.1f} s ({r['newton_solve_per_it_s']:.2f} s per solve)" for r in rows)
-    missing = [s for s in ("pardiso", "cg-amg") if s not in available_solvers()]
+    missing = [s for s in ("pardiso", "gmres-amg") if s not in available_solvers()]
     summary = (f"Best time per Newton iteration: Q1 {best[1][0]:.2f} s with {best[1][1]} (target {TARGETS[1]} s), "
                f"Q2 {best[2][0]:.2f} s with {best[2][1]} (target {TARGETS[2]} s); the linear solve dominates. "
                f"{per}. " + (f"Not installed here: {', '.join(missing)}. " if missing else "")

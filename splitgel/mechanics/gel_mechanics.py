@@ -136,7 +136,7 @@ class GelMechanics:
         self.scatter = Scatter(self.gdofs, self.ndofs, self.dirichlet_dofs)
         requested = solver if isinstance(solver, str) else getattr(solver, "__name__", "callable")
         if solver == "auto":
-            solver, reason = choose(self.ndofs, dim)
+            solver, reason = choose(self.ndofs, dim, self.order)
         else:
             reason = "requested"
         self.solver_name = solver if isinstance(solver, str) else requested

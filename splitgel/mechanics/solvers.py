@@ -22,13 +22,17 @@ in MKL's memory until the next solve or :func:`release_pardiso`.
 ``"gmres-amg"`` is GMRES (scipy, restarted) preconditioned by one V-cycle of
 smoothed-aggregation AMG (``pyamg``) built on 3x3 nodal blocks, with the rigid-body
 modes of the *current* configuration ``X + u`` at every dof location (Q2 mid-side
-and centre nodes included) as near-null space.  Its set-up costs about one Krylov
-solve, so the hierarchy is kept and reused as the preconditioner of later tangents
+and centre nodes included) as near-null space.  Its set-up costs about one or two
+fresh Krylov solves, so the hierarchy is kept and reused as the preconditioner of later tangents
 (the next Newton iterations, the next solves of a transient run) while it still
 converges in at most about twice the iterations it took when fresh; then it is
-rebuilt from the current tangent and configuration.  Its cost grows about linearly
-with the number of unknowns where a sparse direct factorisation grows much faster
-in 3-D (fill and time), see ``validation/bench_scaling.py``.  The Krylov solve is
+rebuilt from the current tangent and configuration.  Its cost grows more slowly
+with the number of unknowns than a sparse direct factorisation's in 3-D: on Q1
+cubes (``validation/bench_scaling.py``) the Newton-solve time grows with log-log
+slope 1.6 against 2.1 for SuperLU (Krylov iterations per solve 27 at 2.2k
+unknowns, 45 at 47k-108k: the preconditioner is not quite mesh-independent), and
+it is faster from about 40k unknowns on (2x at 47k, with 0.63x the memory).  On
+Q2 meshes it is still 2.5x slower than SuperLU at 28k unknowns.  The Krylov solve is
 stopped early when its rate cannot reach the tolerance within the iteration cap;
 a tangent that is indefinite (the first Newton iterations after a large
 temperature jump) usually stalls it, and the solve then falls back to
@@ -36,7 +40,8 @@ temperature jump) usually stalls it, and the solve then falls back to
 and no reuse (it breaks down on indefinite tangents; kept for comparison).
 
 ``"auto"`` chooses by the size of the system (:func:`choose`): ``"gmres-amg"``
-for 3-D systems from ``AUTO_AMG_MIN`` unknowns on (pyamg installed), below that
+for 3-D systems from ``AUTO_AMG_MIN`` unknowns on (40k for order 1, 100k for
+order 2), below that
 ``"pardiso"`` where pypardiso is installed and the system has at least
 ``AUTO_PARDISO_MIN`` unknowns, else ``"superlu"``.  The choice and its reason are
 returned so that a run can record them.
@@ -63,13 +68,15 @@ log = logging.getLogger(__name__)
 #: "auto" uses pardiso from this many unknowns on (at 2187 dofs SuperLU was as fast)
 AUTO_PARDISO_MIN = 4000
 
-#: "auto" uses gmres-amg for 3-D systems from this many unknowns on (crossover with
-#: SuperLU measured by validation/bench_scaling.py on 2 shared cores)
-AUTO_AMG_MIN = 40000
+#: "auto" uses gmres-amg for 3-D systems from this many unknowns on, by element order.
+#: validation/bench_scaling.py (Newton solve 303 -> 300 K, 2 shared cores): Q1 cubes,
+#: SuperLU/AMG time 0.93 at 27.8k dofs, 2.0 at 46.9k; Q2 (denser rows, more Krylov
+#: iterations) AMG still 2.5x slower at 27.8k: 100k is extrapolated from the slopes
+AUTO_AMG_MIN = {1: 40000, 2: 100000}
 
-#: the same with pypardiso installed (PARDISO is 2.4-3.5x faster than SuperLU at
-#: 14.7k dofs; not measured against AMG here: an estimate from that ratio)
-AUTO_AMG_MIN_PARDISO = 120000
+#: with pypardiso installed (PARDISO is 2.4-3.5x faster than SuperLU at 14.7k dofs;
+#: not measured against AMG here): the thresholds above times this
+AUTO_AMG_PARDISO_FACTOR = 3
 
 STAT_KEYS = ("linear_solves", "factorizations", "krylov_iterations", "amg_setups", "direct_fallbacks")
 
@@ -351,8 +358,16 @@ def available():
     return names
 
 
-def choose(ndofs, dim=3):
+def choose(ndofs, dim=3, order=1):
     """The solver ``"auto"`` uses for a system of ``ndofs`` unknowns, and why.
+
+    Parameters
+    ----------
+    ndofs : int
+    dim : int
+        Space dimension (2-D systems stay direct: nested-dissection fill is moderate).
+    order : int
+        Element degree (Q2/P2 rows are denser and need more Krylov iterations).
 
     Returns
     -------
@@ -361,15 +376,15 @@ def choose(ndofs, dim=3):
     """
     ndofs = int(ndofs)
     pardiso = _have("pypardiso")
-    amg_min = AUTO_AMG_MIN_PARDISO if pardiso else AUTO_AMG_MIN
+    amg_min = AUTO_AMG_MIN[min(max(int(order), 1), 2)] * (AUTO_AMG_PARDISO_FACTOR if pardiso else 1)
     if dim == 3 and ndofs >= amg_min and _have("pyamg"):
-        return "gmres-amg", (f"{ndofs} unknowns >= {amg_min} (3-D): AMG-preconditioned GMRES grows about "
-                             f"linearly, a direct factorisation faster in time and memory")
+        return "gmres-amg", (f"{ndofs} unknowns >= {amg_min} (3-D, order {order}): AMG-preconditioned GMRES "
+                             f"grows more slowly than a direct factorisation in time and memory")
     if pardiso and ndofs >= AUTO_PARDISO_MIN:
         return "pardiso", f"{ndofs} unknowns >= {AUTO_PARDISO_MIN} and pypardiso installed"
     if dim != 3:
         return "superlu", f"{ndofs} unknowns in 2-D: direct factorisation fill stays moderate"
-    why = f"{ndofs} unknowns < {amg_min}: a direct factorisation is as fast or faster"
+    why = f"{ndofs} unknowns < {amg_min} (3-D, order {order}): a direct factorisation is as fast or faster"
     if ndofs >= amg_min:
         why = f"{ndofs} unknowns but pyamg is not installed"
     return "superlu", why
@@ -378,8 +393,8 @@ def choose(ndofs, dim=3):
 class _Auto:
     """``"auto"`` for callers that do not know the size in advance: chooses per matrix."""
 
-    def __init__(self, near_nullspace=None, blocksize=3):
-        self.near_nullspace, self.blocksize = near_nullspace, blocksize
+    def __init__(self, near_nullspace=None, blocksize=3, order=1):
+        self.near_nullspace, self.blocksize, self.order = near_nullspace, blocksize, order
         self._solvers = {}
         self.choice = None
         self.__name__ = "auto"
@@ -399,7 +414,7 @@ class _Auto:
                 s.forget()
 
     def __call__(self, A, b):
-        name, reason = choose(A.shape[0], 3 if self.blocksize == 3 else 2)
+        name, reason = choose(A.shape[0], 3 if self.blocksize == 3 else 2, self.order)
         self.choice = {"solver": name, "reason": reason}
         if name not in self._solvers:
             self._solvers[name] = get_solver(name, self.near_nullspace, self.blocksize)
