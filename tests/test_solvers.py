@@ -204,6 +204,18 @@ def test_gmres_amg_falls_back_when_krylov_fails(systems, monkeypatch):
     assert solve.stats["factorizations"] >= 1
     ref = sp.linalg.spsolve(sp.csc_matrix(K), b)
     assert np.linalg.norm(x - ref) <= 1e-8 * np.linalg.norm(ref)
+    # back-off: the next solve goes straight to the direct solver (no set-up), the one
+    # after tries AMG again; forget() (each transient step) resets the back-off
+    solve(K, b)
+    assert solve.last["fallback"] and not solve.last["setup"] and solve.stats["amg_setups"] == 1
+    solve(K, b)
+    assert solve.last["setup"] and solve.stats["amg_setups"] == 2 and solve.stats["direct_fallbacks"] == 3
+    solve(K, b)
+    assert not solve.last["setup"]  # skipped: the back-off has doubled to 2 solves
+    solve.forget()
+    solve(K, b)
+    assert solve.last["setup"] and solve.stats["amg_setups"] == 3
+    assert solve.stats["linear_solves"] == 5
 
 
 @pytest.mark.parametrize("name", NAMES)

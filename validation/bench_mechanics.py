@@ -12,8 +12,8 @@ iteration above is its slowest).  Targets
 (reported, not asserted): < 2 s per iteration for Q1, < 3 s for Q2 on a 2-core
 machine (wall time; the CPU time of the solve is reported too, a load-independent
 figure for the single-threaded solvers).  Solvers: ``superlu`` (scipy), ``pardiso`` (optional pypardiso/MKL),
-``gmres-amg`` and ``cg-amg`` (pyamg; growth with the mesh size: ``bench_scaling``); ``superlu-colamd`` only in the quick run (it is
-known to be 2-4x slower).
+``gmres-amg`` and ``cg-amg`` (pyamg; growth with the mesh size: ``bench_scaling``);
+``superlu-colamd`` only in the quick run (it is known to be 2-4x slower).
 """
 
 from __future__ import annotations
