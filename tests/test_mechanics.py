@@ -164,6 +164,24 @@ def test_structured_3d_tangent_equals_full_law_tangent(order, make):
     np.testing.assert_allclose(new, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
 
 
+@pytest.mark.parametrize("kind,order,make", [("3d", 2, lambda: distort(box([1, 1, 1], 2), 0.2, 2)),
+                                              ("3d", 2, lambda: box([1, 1, 1], 1, kind="tet")),
+                                              ("plane_strain", 2, lambda: box([1, 1], 3, kind="tri"))])
+def test_node_level_pattern_equals_dof_level_pattern(kind, order, make):
+    # Scatter.from_nodes builds the CSR pattern and the element-entry map from the node
+    # map; the reference is the generic constructor on the vector dofs
+    from splitgel.mechanics.assembly import Scatter
+
+    mech = GelMechanics(make(), GEL, F0=2.2, kind=kind, order=order, bcs={"xmin": "symmetry"}, T_ref=290.0)
+    ref = Scatter(mech.gdofs, mech.ndofs, mech.dirichlet_dofs)
+    new = mech.scatter
+    for name in ("gdofs", "indptr", "indices", "_map", "_zero", "_diag", "constrained"):
+        np.testing.assert_array_equal(getattr(new, name), getattr(ref, name), err_msg=name)
+    Ke = np.random.default_rng(3).standard_normal((mech.nel, mech.gdofs.shape[1], mech.gdofs.shape[1]))
+    assert (new.matrix(Ke) != ref.matrix(Ke)).nnz == 0
+    assert len(ref.constrained) > 0
+
+
 @pytest.mark.parametrize("kind,order", [("3d", 1), ("3d", 2), ("plane_strain", 1), ("plane_strain", 2),
                                         ("axisymmetric", 1), ("axisymmetric", 2)])
 def test_patch_test_on_distorted_mesh(kind, order):

@@ -39,6 +39,55 @@ class Scatter:
         self.nnz = len(ukeys)
         self.set_constrained(constrained, urow, ucol)
 
+    @classmethod
+    def from_nodes(cls, node_dofs, nnodes, dim, constrained=()):
+        """The same scatter for vector dofs ``dim * node + c`` from the node map alone.
+
+        Every element couples all components of its nodes, so the pattern is the
+        node-level pattern with each entry a ``dim x dim`` block: the unique-key sort
+        runs over ``nb^2`` instead of ``(dim nb)^2`` keys per element (9x fewer in
+        3-D; the set-up of a 24^3 Q1 mesh spent 3.6 s in it).  The result (pattern,
+        map, matrices) is identical to ``Scatter(gdofs, dim * nnodes, constrained)``
+        with ``gdofs = dim * node_dofs[:, :, None] + arange(dim)``.
+
+        Parameters
+        ----------
+        node_dofs : ndarray, (nel, nb)
+            Node (scalar dof) of each local basis function.
+        nnodes : int
+        dim : int
+        constrained : ndarray of int
+        """
+        self = cls.__new__(cls)
+        node_dofs = np.asarray(node_dofs, dtype=np.int64)
+        nel, nb = node_dofs.shape
+        n, d = int(nnodes), int(dim)
+        self.ndofs = d * n
+        self.gdofs = np.ascontiguousarray((d * node_dofs[:, :, None] + np.arange(d)).reshape(nel, -1))
+        # node-level pattern (sorted: rows, then columns)
+        ukeys, kmap = np.unique((node_dofs[:, :, None] * n + node_dofs[:, None, :]).ravel(), return_inverse=True)
+        srow, scol = np.divmod(ukeys, n)
+        nptr = np.searchsorted(srow, np.arange(n + 1))
+        deg = np.diff(nptr)
+        rank = np.arange(len(ukeys)) - nptr[srow]  # position of each entry in its node row
+        # dof row d*s + i holds the columns d*t + j of node row s: d*deg(s) entries,
+        # starting at d*d*nptr[s] + i*d*deg(s)
+        rowlen = np.repeat(d * deg, d)
+        indptr = np.concatenate([[0], np.cumsum(rowlen)])
+        self.nnz = int(indptr[-1])
+        self.indptr = indptr.astype(np.int32)
+        cols = (d * scol[:, None] + np.arange(d)).ravel()
+        rows = np.repeat(np.arange(self.ndofs), rowlen)
+        k = np.arange(self.nnz) - indptr[rows]
+        self.indices = cols[d * nptr[rows // d] + k].astype(np.int32)
+        sa = node_dofs[:, :, None, None, None]  # row node of local entry (a, i, b, j)
+        i = np.arange(d)[None, None, :, None, None]
+        j = np.arange(d)[None, None, None, None, :]
+        rk = rank[kmap.reshape(nel, nb, nb)][:, :, None, :, None]
+        self._map = (d * d * nptr[sa] + i * d * deg[sa] + d * rk + j).reshape(-1)
+        self.set_constrained(constrained)
+        return self
+
     def set_constrained(self, constrained, urow=None, ucol=None):
         """Mark Dirichlet dofs (identity rows/columns in :meth:`matrix`)."""
         if urow is None:

@@ -133,7 +133,8 @@ class GelMechanics:
         self._lift = self._homogeneous_lift(bcs)
         self.free = np.ones(self.ndofs, bool)
         self.free[self.dirichlet_dofs] = False
-        self.scatter = Scatter(self.gdofs, self.ndofs, self.dirichlet_dofs)
+        # the pattern from the node map (9x fewer keys to sort in 3-D than from gdofs)
+        self.scatter = Scatter.from_nodes(sd, self.sbasis.N, dim, self.dirichlet_dofs)
         requested = solver if isinstance(solver, str) else getattr(solver, "__name__", "callable")
         if solver == "auto":
             solver, reason = choose(self.ndofs, dim, self.order)
