@@ -182,10 +182,11 @@ class SolidOperator:
 
 def operator(sbasis, kind):
     """The gradient operator and integration weights for a kind (see :func:`gradient_operator`)."""
-    # Measured on 16^3 Q1 / 8^3 Q2 hexes: the dense product wins for 8-node
-    # elements (0.10 vs 0.16 s per tangent), the block form for 27-node ones
-    # (0.13 vs 0.54 s).
-    if kind == "3d" and sbasis.Nbfun >= 10:
+    # 3-D tangents come from StructuredTangent, so the operator serves F and the
+    # residual only: the block form is 2x faster there than the dense B on 16^3 Q1
+    # hexes (0.009 vs 0.018 s per residual) and stores 9x less (6 vs 57 MB; 450 MB
+    # at 32^3).
+    if kind == "3d":
         return SolidOperator(sbasis), sbasis.dx.copy()
     B, dx = gradient_operator(sbasis, kind)
     return DenseOperator(B), dx
