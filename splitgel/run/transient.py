@@ -245,6 +245,10 @@ def iter_transient(scene: dict, out, progress, resume: bool = False, source: dic
              "J_mean": float(np.mean(last.fields["J"])), "T_mean": float(np.mean(last.T)),
              "mu_mean": float(np.mean(last.mu))}
     extra = {"F0": list(tr.F0), "totals": last.totals}
+    if tr.has_mech:
+        # the mechanics' linear algebra of this process (a resumed run counts from its resume)
+        extra["totals"] = {**last.totals, **{k: int(v) for k, v in tr.mech.counters.items()}}
+        extra["linear_solver"] = tr.mech.linear_choice
     if tr.has_diff:
         extra["mass_error"] = last.mass_error
     summary = rd.write_summary(status, message, last.step, final, probes, **extra)
