@@ -65,9 +65,9 @@ fig = run.figure()  # probe stretches against tbar
 fig.savefig(f"{OUT}/cube_method2/stretch.png")
 
 # %% [markdown]
-# `run.fields()` reads a frame of `fields.xdmf` (default the last): points, cells,
+# `run.frame()` reads a frame of `fields.xdmf` (default the last): points, cells,
 # displacement and the cell fields.
 
 # %%
-last = run.fields()
+last = run.frame()
 print(last["frames"], "frames; J from", last["J"].min().round(4), "to", last["J"].max().round(4))

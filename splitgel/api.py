@@ -273,8 +273,39 @@ class Run:
             return pd.DataFrame()
         return pd.read_csv(path)
 
-    def fields(self, frame: int = -1) -> dict:
-        """One frame of ``fields.xdmf``.
+    def fields(self):
+        """Iterate over ``fields.xdmf``: ``(t, meshio.Mesh)`` per frame, oldest first.
+
+        Each mesh is the mesh state (the geometry is written once) with the frame's
+        ``point_data`` (``displacement``: warp by it for the deformed shape) and
+        ``cell_data`` (``J``, ``mu``, ``T``, ``mean_stress``, ``von_mises``, where
+        written).  ``t`` is tbar (the load point's index for a static run).
+
+        Raises
+        ------
+        InputError
+            The run wrote no fields (``output.xdmf = false``).
+        """
+        return self._frames(self._xdmf())
+
+    @staticmethod
+    def _frames(path):
+        import meshio
+
+        with meshio.xdmf.TimeSeriesReader(str(path)) as reader:
+            points, cells = reader.read_points_cells()
+            for k in range(reader.num_steps):
+                t, point_data, cell_data = reader.read_data(k)
+                yield float(t), meshio.Mesh(points, cells, point_data=point_data, cell_data=cell_data)
+
+    def _xdmf(self):
+        path = self.path / "fields.xdmf"
+        if not path.is_file():
+            raise InputError(f"{self.path} has no fields.xdmf (output.xdmf = false?)")
+        return path
+
+    def frame(self, frame: int = -1) -> dict:
+        """One frame of ``fields.xdmf`` as plain arrays.
 
         Parameters
         ----------
@@ -296,9 +327,7 @@ class Run:
         """
         import meshio
 
-        path = self.path / "fields.xdmf"
-        if not path.is_file():
-            raise InputError(f"{self.path} has no fields.xdmf (output.xdmf = false?)")
+        path = self._xdmf()
         with meshio.xdmf.TimeSeriesReader(str(path)) as reader:
             points, cells = reader.read_points_cells()
             n = reader.num_steps

@@ -135,7 +135,7 @@ def test_simulate_states_are_the_history_rows(heat_runs):
     with pytest.raises(ValueError):
         last.J[0] = 1.0  # a view: the arrays are read-only
     # the displacement is the one written for ParaView
-    f = api.fields()
+    f = api.frame()
     assert f["t"] == pytest.approx(last.t, rel=1e-12) and f["frames"] >= 2
     np.testing.assert_allclose(f["displacement"], last.u, rtol=0, atol=1e-12)
     np.testing.assert_allclose(f["J"], last.J, rtol=1e-12)
@@ -249,7 +249,7 @@ def test_static_simulate_with_out_break_leaves_an_interrupted_run(tmp_path):
     run = splitgel.Run(tmp_path / "r")
     assert run.status == "interrupted" and run.summary["steps"] == 2
     assert list(run.history["T"]) == [285.0, 290.0]
-    assert run.fields()["frames"] == 2
+    assert run.frame()["frames"] == 2
 
 
 def test_scene_pickles_with_its_source():

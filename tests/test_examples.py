@@ -25,7 +25,8 @@ def _run(name, tmp_path, monkeypatch):
 
 def test_every_example_is_a_percent_notebook_with_a_test():
     names = sorted(p.name for p in EXAMPLES.glob("*.py"))
-    assert names == ["01_run_a_scene.py", "02_simulate_custom_measurement.py", "03_static_path_from_a_dict.py"]
+    assert names == ["01_run_a_scene.py", "02_simulate_custom_measurement.py", "03_static_path_from_a_dict.py",
+                     "04_timescale_comparison.py", "05_parameter_study_nv.py", "06_read_fields.py"]
     for n in names:
         text = (EXAMPLES / n).read_text()
         assert "format_name: percent" in text and text.count("# %%") >= 3 and "SPLITGEL_EXAMPLES_SMALL" in text
@@ -60,3 +61,30 @@ def test_static_path_from_a_dict(tmp_path, monkeypatch):
     # 307 K is past the turning point of the swollen branch (305.805 K): the path stops before it
     assert list(g["T_fem"]) == [285.0, 295.0, 305.0]
     assert np.max(np.abs(g["stretch_fem"] / g["analytic"] - 1)) < 1e-9
+
+
+def test_timescale_comparison(tmp_path, monkeypatch):
+    g = _run("04_timescale_comparison.py", tmp_path, monkeypatch)
+    # both limits end at the analytic 283 K stretch; diffusion is the slow process by far
+    for r in g["runs"].values():
+        assert r.summary["probes"]["D"]["stretch"] == pytest.approx(g["final"], abs=5e-5)
+    assert 2.5 < np.log10(g["ratio"]) < 4.5
+
+
+def test_parameter_study_over_nv(tmp_path, monkeypatch):
+    g = _run("05_parameter_study_nv.py", tmp_path, monkeypatch)
+    got = [r[1] for r in g["rows"]]
+    for nv, stretch, analytic, _, _ in g["rows"]:
+        assert stretch == pytest.approx(analytic, abs=1e-4), nv
+    assert got[0] > got[1] > got[2]  # a stiffer network swells less
+
+
+def test_reading_fields_back(tmp_path, monkeypatch):
+    g = _run("06_read_fields.py", tmp_path, monkeypatch)
+    profiles = g["profiles"]
+    assert len(profiles) >= 2 and profiles[0][0] == 0.0
+    # the frames are the run's: the last one's J at the centre cell equals the field file's last frame
+    assert profiles[-1][2][0] == pytest.approx(g["run"].frame()["J"][np.argmin(
+        np.linalg.norm(g["run"].frame()["points"][g["run"].frame()["cells"]].mean(axis=1), axis=1))], rel=1e-12)
+    # swelling enters from the bath: at the last frame J grows outward along the diagonal
+    assert np.all(np.diff(profiles[-1][2]) > 0)
