@@ -91,7 +91,9 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                            "to the initial jump (0: run to time.end)"),
     },
     "solver": {
-        "linear": ("superlu", "mechanics linear solver by name"),
+        "linear": ("auto", 'mechanics linear solver: "auto" (by size: a direct factorisation below about 40k '
+                           'unknowns of 3-D Q1 / 100k of Q2, else gmres-amg; the choice and its reason go to '
+                           'summary.json), "superlu", "superlu-colamd", "gmres-amg", "cg-amg", "pardiso"'),
         "newton_rtol": (1e-12, "Newton residual tolerance relative to a unit stress; keep it well below "
                                "time.tol times the drained stiffness, or small mu changes get no response"),
         "newton_maxit": (30, "Newton iterations at most"),
