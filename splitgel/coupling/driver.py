@@ -236,8 +236,8 @@ class OperatorSplit:
             if c.max_steps and state.step >= c.max_steps:
                 raise NumericalFailure(self._budget_message(state), {"t": state.t, "quantity": "steps"})
             dt = min(state.dt, c.dt_max, c.t_end - state.t)
-            new, stats, dt, err = self._attempt(state, dt)
-            new.dt = self._next_dt(state, new, stats, dt, err)
+            new, stats, dt, err, k = self._attempt(state, dt)
+            new.dt = self._next_dt(state, new, stats, dt, err, k)
             self._record(new, stats, dt, err)
             state = new
             yield state.t, state
@@ -257,7 +257,7 @@ class OperatorSplit:
                 err, k = self._error(state, new, dt)
                 reason = self._out_of_bounds(new, dt)
                 if reason is None and (err is None or err <= 1.0):
-                    return new, stats, dt, err
+                    return new, stats, dt, err, k
                 state.totals["rejected"] = state.totals.get("rejected", 0) + 1
                 shrink = 0.5 if reason else self._controller.factor(err, None, k, accepted=False)
                 log.debug("step at t=%.6g dt=%.3g rejected (%s); x%.3g", state.t, dt,
@@ -280,15 +280,14 @@ class OperatorSplit:
 
     @property
     def _controller(self) -> Controller:
-        growth = min(self.control.growth, MAX_RATIO) if self.control.scheme == "bdf2" else self.control.growth
+        growth = min(self.control.growth, MAX_RATIO) if self._scheme() == "bdf2" else self.control.growth
         return Controller(growth=growth)
 
-    def _next_dt(self, state, new, stats, dt, err) -> float:
-        """The next step: the error controller's proposal within the safety limits."""
+    def _next_dt(self, state, new, stats, dt, err, k) -> float:
+        """The next step: the error controller's proposal (estimate of order ``k - 1``) within the safety limits."""
         c = self.control
         ctl = self._controller
         if err is not None:
-            k = min(len(new.past_t) + 1, order(c.scheme) + 1)
             factor = ctl.factor(err, state.err_last or None, k, accepted=True)
         else:
             factor = ctl.growth
