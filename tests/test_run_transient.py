@@ -132,3 +132,23 @@ def test_sigint_checkpoints_and_says_how_to_resume(tmp_path):
     done = subprocess.run(_cli("run", "--out", str(out), "--resume", "--quiet"), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert read_history(hist)["tbar"][-1] == pytest.approx(0.05, rel=1e-9)
+
+
+def test_a_non_finite_state_is_a_numerical_failure_before_its_row(tmp_path, monkeypatch):
+    # issue 16: nothing non-finite is written; the run stops as a numerical failure, exit 1
+    from splitgel.run import transient
+
+    real = transient.TransientRun.row
+
+    def poisoned(self, state):
+        row = real(self, state)
+        if state.step == 3:
+            row["volume_ratio"] = float("nan")
+        return row
+
+    monkeypatch.setattr(transient.TransientRun, "row", poisoned)
+    assert run("cube_method2.toml", tmp_path, "time.end=0.01") == 1
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "failed" and "non-finite volume_ratio" in s["message"]
+    h = read_history(tmp_path / "history.csv")
+    assert len(h["tbar"]) == 3 and np.all(np.isfinite(h["volume_ratio"]))

@@ -132,6 +132,14 @@ class TransientRun:
         return row
 
 
+def _refuse_nonfinite(row: dict, s: CoupledState) -> None:
+    """A state with a non-finite output is a numerical failure before anything of it is written."""
+    bad = [k for k, v in row.items() if isinstance(v, float) and not np.isfinite(v)]
+    bad += [k for k, v in s.fields.items() if not np.all(np.isfinite(np.asarray(v)))]
+    if bad:
+        raise NumericalFailure(f"non-finite {', '.join(bad[:4])} at tbar = {s.t:.6g}", {"t": s.t, "quantity": bad[0]})
+
+
 def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, stop, box):
     """Drive the integrator; ``box["last"]`` is always a state whose outputs are all written.
 
@@ -144,7 +152,9 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
             first = False
             continue  # the checkpointed state is already in history and fields
         first = False
-        rd.history_row(tr.row(s))
+        row = tr.row(s)
+        _refuse_nonfinite(row, s)
+        rd.history_row(row)
         if writer and (s.step % outcfg["every"] == 0 or s.t >= scene["time"]["end"] * (1 - 1e-12)):
             writer.write(s.t, s.u, s.fields, s.mu, s.T)
         box["last"] = s
