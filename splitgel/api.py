@@ -134,16 +134,11 @@ def load_scene(path, overrides=None) -> Scene:
     >>> scene["material"]["Nv"]
     0.005
     """
-    from .scene.loader import resolve_text
+    from .scene.loader import read_scene_text, resolve_text
 
     path = Path(path)
     sets = _override_strings(overrides)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputError(f"scene file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read scene file {path}: {exc.__class__.__name__}") from None
+    text = read_scene_text(path)
     return Scene(resolve_text(text, path, sets), {"text": text, "path": str(path.resolve()), "overrides": sets})
 
 

@@ -366,16 +366,19 @@ def resolve(doc: dict | None = None, overrides: list[str] | tuple = ()) -> dict:
     return resolved
 
 
-def load_scene(path, overrides: list[str] | tuple = ()) -> dict:
-    """Read, layer and validate the scene file at ``path``."""
-    path = Path(path)
+def read_scene_text(path) -> str:
+    """The text of the scene file at ``path`` (InputError of one line if it cannot be read)."""
     try:
-        text = path.read_text()
+        return Path(path).read_text()
     except FileNotFoundError:
         raise InputError(f"scene file not found: {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read scene file {path}: {exc.__class__.__name__}") from None
-    return resolve_text(text, path, overrides)
+
+
+def load_scene(path, overrides: list[str] | tuple = ()) -> dict:
+    """Read, layer and validate the scene file at ``path``."""
+    return resolve_text(read_scene_text(path), Path(path), overrides)
 
 
 def resolve_text(text: str, path, overrides: list[str] | tuple = ()) -> dict:
