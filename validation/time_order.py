@@ -192,7 +192,7 @@ def run(out: Path, quick: bool = False):
             for scheme in ("euler", "bdf2"):
                 orders[(name, scheme)] = _order(case_rows, scheme)
             rows += case_rows
-    figure = _figure(rows, out / "time_order.png")
+    figure = _figure(rows, out / "work_precision.png")
     text = "; ".join(f"{case} {scheme} {orders[(case, scheme)]:.2f}" for case, scheme in orders)
     ok = all(orders[(c, "bdf2")] > 1.6 for c, _ in orders)
     summary = (f"observed orders (slope of time error against accepted steps): {text}. 'error' is against the "
@@ -228,4 +228,4 @@ def _figure(rows, path):
         axes[1, j].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    return str(path)
+    return path.name  # the report's markdown sits beside it
