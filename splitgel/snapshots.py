@@ -7,8 +7,6 @@ coloured by the displacement magnitude, at a few times.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 # meshio/VTK hexahedron faces (node indices within a cell)

@@ -254,8 +254,9 @@ def uhyper_table(gel, cases=((1.0, 283.0), (1.0, 310.0), (2.0, 283.0), (2.0, 310
         uh_ok = uh["ramp_converged"] and abs(uh["J"] / ua.J - 1.0) < 1e-6
         rows.append({
             "case": f"lam0={lam0:g}, T={T:g} K",
-            "uhyper_reference": ("isotropic l_f = %.4f: %s" % (uh["l_iso"], "matches lam0" if uh["reference_ok"]
-                                                             else "no stress-free isotropic reference at lam0")),
+            "uhyper_reference": (f"isotropic l_f = {uh['l_iso']:.4f}: "
+                                 + ("matches lam0" if uh["reference_ok"]
+                                    else "no stress-free isotropic reference at lam0")),
             "uhyper_ramp": ("converged to the analytic state" if uh_ok else
                             ("converged to another state" if uh["ramp_converged"] else "Newton failed")),
             "umat": f"F0 = ({ua.extra['lateral_stretch']:.4f}, {ua.extra['lateral_stretch']:.4f}, {lam0:g}): "

@@ -50,7 +50,8 @@ def edges(gel):
     mid = 2.5
     out = {}
     for name, i in (("K+4G/3", 1), ("K+G/3", 2)):
-        f = lambda J: moduli(gel, J)[i]  # noqa: E731
+        def f(J, i=i):
+            return moduli(gel, J)[i]
         out[name] = (brentq(f, lo, mid), brentq(f, mid, hi))
     return out
 

@@ -161,7 +161,7 @@ def test_simulate_with_out_writes_the_run_and_break_then_resume_by_cli(heat_runs
     _, scene, api, _ = heat_runs
     out = tmp_path / "sim"
     seen = []
-    for t, s in splitgel.simulate(scene, out=out):
+    for _t, s in splitgel.simulate(scene, out=out):
         seen.append(s)
         if len(seen) == 8:
             break
@@ -195,7 +195,7 @@ def test_static_scene_one_state_per_load_point(tmp_path):
     scene = splitgel.load_scene(STUDIES / "free_swelling.toml", {"output.figures": False})
     states = []
     with pytest.raises(splitgel.NumericalFailure, match="continuation stopped|limit"):
-        for t, s in splitgel.simulate(scene):
+        for _t, s in splitgel.simulate(scene):
             states.append(s)
     temps = [float(s.T[0]) for s in states]
     assert temps == [285.0, 290.0, 295.0, 300.0, 303.0, 305.0]

@@ -15,7 +15,8 @@ SYM3 = {"xmin": "symmetry", "ymin": "symmetry", "zmin": "symmetry"}
 
 def free_J(T, lo, hi, mu=0.0):
     """Free-swelling J on the branch bracketed by [lo, hi] (paper Eq. 54, docs/model.md section 5)."""
-    f = lambda J: GEL.Nv / J * (J ** (2 / 3) - 1) + law.m1(J, T, GEL) - mu
+    def f(J):
+        return GEL.Nv / J * (J ** (2 / 3) - 1) + law.m1(J, T, GEL) - mu
     return brentq(f, lo, hi, xtol=1e-14, rtol=1e-15)
 
 

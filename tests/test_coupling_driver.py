@@ -115,7 +115,7 @@ class ToySolvent:
         self.calls += 1
         M = mobility(J, Jp_iter, Cinv_p)
         Mi, Mb = self._faces(M)
-        n, dx = self.n, self.dx
+        dx = self.dx
         a = dx * cap / self.J0 / dt
         diag = a.copy()
         diag[:-1] += Mi
@@ -191,8 +191,8 @@ def cooled_gel(n=6, control=None, mech=None, solvent=None):
 
 def last(gen):
     out = None
-    for out in gen:
-        pass
+    for item in gen:
+        out = item
     return out
 
 
@@ -483,7 +483,8 @@ def test_heat_driven_mechanics_follows_local_temperature():
                         mu_init=0.0, T_init=T_HOT)
     st0 = drv.initial_state(np.full(n, J0), np.zeros(n), np.full(n, T_HOT))
     assert np.allclose(st0.fields["J"], J0, rtol=1e-6)
-    for t, st in drv.run(st0):
+    st_prev = st0
+    for _t, st in drv.run(st0):
         # the mechanics stands at the step's own temperature, and is Eq. 54 at mu = 0
         assert np.allclose(free_mu(st.fields["J"], st.T), 0.0, atol=1e-10)
         if st.step:

@@ -50,7 +50,8 @@ def test_t0_state_is_the_analytic_constrained_state(doc, sets):
     tr = TransientRun(scene)
     lam0 = scene["initial"]["lam0"]
     k = free_axis(scene)
-    free = exact.extra["thickness_stretch"] if scene["initial"]["stretch"] == "layer" else exact.extra["lateral_stretch"]
+    layer = scene["initial"]["stretch"] == "layer"
+    free = exact.extra["thickness_stretch"] if layer else exact.extra["lateral_stretch"]
     assert tr.F0[k] == pytest.approx(free, rel=1e-12)
     assert sorted(tr.F0) == pytest.approx(sorted([free, lam0, lam0 if k != 0 else free]), rel=1e-12)
     assert tr.J0 == pytest.approx(exact.J, rel=1e-10)

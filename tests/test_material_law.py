@@ -99,7 +99,8 @@ def test_capacity_and_couplings_against_finite_differences_of_local_relation(T):
 
     def J_of(mu, Ibar, sm, TT):
         return np.array([
-            brentq(lambda j: law.local_mu(j, Ib, s, TT, GEL) - m, Jk * 0.99, Jk * 1.01, xtol=1e-14, rtol=1e-15)
+            brentq(lambda j, Ib=Ib, s=s, TT=TT, m=m: law.local_mu(j, Ib, s, TT, GEL) - m, Jk * 0.99, Jk * 1.01,
+                   xtol=1e-14, rtol=1e-15)
             for m, Ib, s, TT, Jk in zip(mu, Ibar, sm, np.broadcast_to(TT, J0.shape), J0)
         ])
 

@@ -19,12 +19,14 @@ SYM3 = {"xmin": "symmetry", "ymin": "symmetry", "zmin": "symmetry"}
 
 
 def free_stretch(T, mu=0.0):
-    f = lambda J: GEL.Nv / J * (J ** (2 / 3) - 1) + law.m1(J, T, GEL) - mu
+    def f(J):
+        return GEL.Nv / J * (J ** (2 / 3) - 1) + law.m1(J, T, GEL) - mu
     return brentq(f, 1.0 + 1e-9, 1e3, xtol=1e-15, rtol=1e-15) ** (1 / 3)
 
 
 def uniaxial_lateral(T, lam0, mu=0.0):
-    f = lambda l: GEL.Nv / (l * l * lam0) * (l * l - 1) + law.m1(l * l * lam0, T, GEL) - mu
+    def f(l):
+        return GEL.Nv / (l * l * lam0) * (l * l - 1) + law.m1(l * l * lam0, T, GEL) - mu
     return brentq(f, np.sqrt((1.0 + 1e-9) / lam0), 1e3, xtol=1e-15, rtol=1e-15)
 
 

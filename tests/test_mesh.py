@@ -83,7 +83,6 @@ def test_bad_input():
 
 def test_load_round_trip_with_physical_groups(tmp_path):
     import meshio
-
     from skfem.io.meshio import to_meshio
 
     m = box([1, 1, 1], 2)

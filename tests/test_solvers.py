@@ -6,8 +6,7 @@ import scipy.sparse as sp
 
 from splitgel.errors import InputError
 from splitgel.material.params import Gel
-from splitgel.mechanics import GelMechanics, available_solvers
-from splitgel.mechanics import solvers
+from splitgel.mechanics import GelMechanics, available_solvers, solvers
 from splitgel.mechanics.solvers import get_solver
 from splitgel.mesh import box
 
@@ -67,7 +66,8 @@ def test_newton_quadratic_with_each_solver(name):
 
 
 def test_callable_passthrough_and_unknown_name():
-    f = lambda A, b: b
+    def f(A, b):
+        return b
     assert get_solver(f) is f
     with pytest.raises(InputError, match="unknown linear solver"):
         get_solver("nonsense")

@@ -21,8 +21,8 @@ def _mesh(dim, n, distort, rng, planar=False):
     names = "xyz"
     bnd = {}
     for d in range(dim):
-        bnd[f"{names[d]}min"] = (lambda d: lambda x: np.isclose(x[d], 0))(d)
-        bnd[f"{names[d]}max"] = (lambda d: lambda x: np.isclose(x[d], 1))(d)
+        bnd[f"{names[d]}min"] = lambda x, d=d: np.isclose(x[d], 0)
+        bnd[f"{names[d]}max"] = lambda x, d=d: np.isclose(x[d], 1)
     return m.with_boundaries(bnd)
 
 

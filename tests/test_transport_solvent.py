@@ -3,11 +3,12 @@
 import numpy as np
 import pytest
 import skfem
+from transport_mms import mms_error
 
 from splitgel.material import law
 from splitgel.material.params import Gel
 from splitgel.transport import SolventTransport
-from transport_mms import mms_error
+
 
 def _box(n, dim):
     xs = [np.linspace(0, 1, n + 1)] * dim
@@ -15,8 +16,8 @@ def _box(n, dim):
     names = "xyz"
     bnd = {}
     for d in range(dim):
-        bnd[f"{names[d]}min"] = (lambda d: lambda x: np.isclose(x[d], 0))(d)
-        bnd[f"{names[d]}max"] = (lambda d: lambda x: np.isclose(x[d], 1))(d)
+        bnd[f"{names[d]}min"] = lambda x, d=d: np.isclose(x[d], 0)
+        bnd[f"{names[d]}max"] = lambda x, d=d: np.isclose(x[d], 1)
     return m.with_boundaries(bnd)
 
 
@@ -66,7 +67,7 @@ def test_fixed_stress_loop_conserves_solvent_and_relaxes(dim, n):
     worst = 0.0
     while t < 1000.0:
         Jp_n = Jp.copy()
-        for k in range(60):
+        for k in range(60):  # noqa: B007 (k is read after the loop)
             Cinv = np.eye(dim)[:, :, None] * Jp ** (-2.0 / 3.0)
             mu, info = st.solve(dt, Jp, None, J, Cinv, law.capacity(J, 3.0, T, gel), J0, st.mu)
             Jp_k = Jp

@@ -76,7 +76,8 @@ def run(out: Path, quick: bool = False) -> Report:
                          **_newton_row(mech, 300.0)})
     best = {o: min((r["iteration_s"], r["solver"]) for r in rows if r["order"] == o) for o in TARGETS}
     per = "; ".join(f"{r['mesh']} Q{r['order']} {r['solver']}: {r['iteration_s']:.2f} s "
-                    f"(solve {r['solve_s']:.2f} s wall, {r['solve_cpu_s']:.2f} s CPU), Newton 303->300 K {r['newton_iterations']} it "
+                    f"(solve {r['solve_s']:.2f} s wall, {r['solve_cpu_s']:.2f} s CPU), "
+                    f"Newton 303->300 K {r['newton_iterations']} it "
                     f"{r['newton_s']:.1f} s ({r['newton_solve_per_it_s']:.2f} s per solve)" for r in rows)
     missing = [s for s in ("pardiso", "gmres-amg") if s not in available_solvers()]
     summary = (f"Best time per Newton iteration: Q1 {best[1][0]:.2f} s with {best[1][1]} (target {TARGETS[1]} s), "

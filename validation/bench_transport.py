@@ -23,7 +23,7 @@ def _cube(n):
     import skfem
 
     m = skfem.MeshHex.init_tensor(*[np.linspace(0, 1, n + 1)] * 3)
-    return m.with_boundaries({f"{c}max": (lambda d: lambda x: np.isclose(x[d], 1))(d)
+    return m.with_boundaries({f"{c}max": lambda x, d=d: np.isclose(x[d], 1)
                               for d, c in enumerate("xyz")})
 
 

@@ -65,7 +65,8 @@ KEYS = ("series", "case", "order", "n", "h", "dofs", "error", "error_L2", "u_out
 
 
 def free_stretch(T):
-    f = lambda J: GEL.Nv / J * (J ** (2 / 3) - 1) + law.m1(J, T, GEL)
+    def f(J):
+        return GEL.Nv / J * (J ** (2 / 3) - 1) + law.m1(J, T, GEL)
     return brentq(f, 1.0 + 1e-9, 1e3, xtol=1e-15, rtol=1e-15) ** (1 / 3)
 
 
@@ -230,12 +231,14 @@ def run(out: Path, quick: bool = False) -> Report:
                          "error_L2": float("nan"), "u_outer": r["u_outer"], "wall_time_s": r["wall_time_s"],
                          "newton_total": r["newton_total"]})
 
-    fmt = lambda xs: ", ".join(f"{x:.2f}" for x in xs)
+    def fmt(xs):
+        return ", ".join(f"{x:.2f}" for x in xs)
     stress_check = _check_stresses()
     summary = (
         f"Annulus R = {RI}..{RO} (axisymmetric, inner wall held in r, rollers top/bottom), 303 K -> {T_ANNULUS} K. "
         f"Reference: 1-D radial BVP (solve_bvp, tol 1e-10, {ref.x.size} nodes, {ref_t:.2f} s), "
-        f"u_r(R_o) = {uo:.14g} (vs tol 1e-8 on 501 initial nodes: {ref_self:.1e}; written-out stresses vs the library's: "
+        f"u_r(R_o) = {uo:.14g} (vs tol 1e-8 on 501 initial nodes: {ref_self:.1e}; "
+        f"written-out stresses vs the library's: "
         f"{stress_check:.1e}). Observed rates, outer displacement: Q1 {fmt(obs[1][0])} (theory 2), "
         f"Q2 {fmt(obs[2][0])} (theory 4, nodal superconvergence); L2 of u_r: Q1 {fmt(obs[1][1])} (theory 2), "
         f"Q2 {fmt(obs[2][1])} (theory 3). "

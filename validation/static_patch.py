@@ -27,12 +27,14 @@ T = 288.0
 
 
 def _free(T):
-    f = lambda J: GEL.Nv / J * (J ** (2 / 3) - 1) + law.m1(J, T, GEL)
+    def f(J):
+        return GEL.Nv / J * (J ** (2 / 3) - 1) + law.m1(J, T, GEL)
     return brentq(f, 1.0 + 1e-9, 1e3, xtol=1e-15, rtol=1e-15) ** (1 / 3)
 
 
 def _uniaxial(T, lam0):
-    f = lambda l: GEL.Nv / (l * l * lam0) * (l * l - 1) + law.m1(l * l * lam0, T, GEL)
+    def f(l):
+        return GEL.Nv / (l * l * lam0) * (l * l - 1) + law.m1(l * l * lam0, T, GEL)
     return brentq(f, np.sqrt((1.0 + 1e-9) / lam0), 1e3, xtol=1e-15, rtol=1e-15)
 
 

@@ -27,8 +27,8 @@ def box(n, dim):
     m = (skfem.MeshQuad if dim == 2 else skfem.MeshHex).init_tensor(*[np.linspace(0, 1, n + 1)] * dim)
     bnd = {}
     for d, c in enumerate("xyz"[:dim]):
-        bnd[f"{c}min"] = (lambda d: lambda x: np.isclose(x[d], 0))(d)
-        bnd[f"{c}max"] = (lambda d: lambda x: np.isclose(x[d], 1))(d)
+        bnd[f"{c}min"] = lambda x, d=d: np.isclose(x[d], 0)
+        bnd[f"{c}max"] = lambda x, d=d: np.isclose(x[d], 1)
     return m.with_boundaries(bnd)
 
 

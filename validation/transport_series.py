@@ -53,7 +53,7 @@ def _mesh(n, dim):
         m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, n + 1), np.array([0.0, 1.0 / n]))
         return m.with_boundaries({"xmax": lambda x: np.isclose(x[0], 1)})
     m = skfem.MeshHex.init_tensor(*[np.linspace(0, 1, n + 1)] * 3)
-    return m.with_boundaries({f"{c}max": (lambda d: lambda x: np.isclose(x[d], 1))(d)
+    return m.with_boundaries({f"{c}max": lambda x, d=d: np.isclose(x[d], 1)
                               for d, c in enumerate("xyz")})
 
 
@@ -110,8 +110,8 @@ def run(out: Path, quick: bool = False):
         rates[s] = np.log(e[:-1] / e[1:]) / np.log(k[1:] / k[:-1])
     ok = all(np.all(np.diff([r["error"] for r in rows if r["series"] == s]) < 0) for s in rates)
     ok = ok and all(abs(rates[s][-1] - 2.0) < 0.3 for s in rates if "h," in s)
-    summary = ("Implicit-Euler two-point-flux heat vs series (alpha_bar = %.3f, t = %g, 303 -> 283 K). "
-               % (alpha_bar(), T_END)
+    summary = (f"Implicit-Euler two-point-flux heat vs series (alpha_bar = {alpha_bar():.3f}, t = {T_END:g}, "
+               "303 -> 283 K). "
                + "Observed rates: " + "; ".join(f"{s}: {np.round(r, 2).tolist()}" for s, r in sorted(rates.items()))
                + ". Mesh+dt (dt ~ h^2) refinement should give 2, dt alone tends to 1 until the "
                "spatial error floor.")

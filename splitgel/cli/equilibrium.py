@@ -3,7 +3,8 @@
 Prints a table (or one JSON object with ``--json``) of every equilibrium state at
 ``--T`` or at ``--points`` temperatures in ``--T-range``, with stability and the
 turning points (those in the range; with ``--T``, those in the chi fit range
-273.15-373.15 K, since the formula's fold near 148 K is an extrapolation); ``--out DIR`` also writes ``equilibrium.csv`` and ``equilibrium.png``.
+273.15-373.15 K, since the formula's fold near 148 K is an extrapolation); ``--out DIR``
+also writes ``equilibrium.csv`` and ``equilibrium.png``.
 """
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ One time step ``n -> n+1`` of size ``dt`` (tbar):
    mechanics' actual J'.  The iteration stops when the coupled mass residual
    ``max|J'^{k+1} - J'^k - (c/J0)(mu^{k+1} - mu^k)| < tol`` (the mechanics' actual
    change against the change the transport solve assumed); then the discrete mass
-   balance holds with the actual J, so solvent is conserved to the tolerance.  ``iterations = 1`` is one-pass staggering;
+   balance holds with the actual J, so solvent is conserved to the tolerance.
+   ``iterations = 1`` is one-pass staggering;
 3. heat without solvent (method 2, ``mu = 0``): mechanics at ``T^{n+1}``,
    iterated with the heat solve (its coefficients depend on J) to ``tol``.
 
@@ -35,7 +36,17 @@ import numpy as np
 from ..errors import NumericalFailure
 from ..material import law
 from ..material.params import Gel
-from .timestep import AUTO_ATOL, MAX_RATIO, Coefficients, Controller, coefficients, lte_factor, order, predict, error_norm
+from .timestep import (
+    AUTO_ATOL,
+    MAX_RATIO,
+    Coefficients,
+    Controller,
+    coefficients,
+    error_norm,
+    lte_factor,
+    order,
+    predict,
+)
 
 log = logging.getLogger(__name__)
 
@@ -131,7 +142,7 @@ class CoupledState:
                 "totals": self.totals}
 
     @classmethod
-    def restore(cls, arrays: dict, meta: dict, fields: dict) -> "CoupledState":
+    def restore(cls, arrays: dict, meta: dict, fields: dict) -> CoupledState:
         """The state :meth:`arrays` and :meth:`scalars` describe (``fields`` from the mechanics)."""
         past_t = tuple(float(t) for t in meta.get("past_t", ()))
         past = tuple({k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith(f"past{i}.")}
@@ -494,9 +505,9 @@ class OperatorSplit:
                                                                      "value": float(J[cell])})
 
     def _thermal_rate(self, state, T_new, dt):
-        """Rate of J' the temperature change drives at fixed (mu, Ibar, sigma_m) (docs/model.md section 7b); None without heat.
+        """Rate of J' the temperature change drives at fixed (mu, Ibar, sigma_m); None without heat.
 
-        ``dt`` is the effective step over which the storage changes (``dt_eff``).
+        docs/model.md section 7b. ``dt`` is the effective step over which the storage changes (``dt_eff``).
         """
         if self.heat is None:
             return None

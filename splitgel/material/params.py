@@ -57,7 +57,7 @@ class Gel:
                 raise ValueError(f"{name} must be finite")
 
     @classmethod
-    def preset(cls, name: str, **overrides) -> "Gel":
+    def preset(cls, name: str, **overrides) -> Gel:
         """Gel ``"B03"`` or ``"B07"`` with PNIPAM chi, optionally overridden."""
         try:
             base = PRESETS[name]
@@ -67,7 +67,7 @@ class Gel:
             ) from None
         return cls(**{**base, **overrides})
 
-    def replace(self, **changes) -> "Gel":
+    def replace(self, **changes) -> Gel:
         """A copy with some constants changed."""
         return dataclasses.replace(self, **changes)
 

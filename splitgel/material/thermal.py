@@ -1,7 +1,8 @@
 """Thermal properties of the gel as a polymer-solvent mixture (docs/model.md section 7).
 
 ``k_m = phi k_p + (1 - phi) k_s(T)``, ``rho_m = phi rho_p + (1 - phi) rho_s``,
-``c_m = phi c_p + (1 - phi) c_s`` (paper Eqs. 61-63, values of its Table 1), with ``phi = 1/J`` the polymer volume fraction.
+``c_m = phi c_p + (1 - phi) c_s`` (paper Eqs. 61-63, values of its Table 1), with ``phi = 1/J``
+the polymer volume fraction.
 SI units throughout.
 """
 

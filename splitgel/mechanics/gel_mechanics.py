@@ -15,7 +15,6 @@ kT/nu); it changes nothing when T is uniform.
 from __future__ import annotations
 
 import logging
-import time
 
 import numpy as np
 import skfem

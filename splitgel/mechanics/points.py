@@ -17,6 +17,7 @@ from ..material import law
 from ..mesh.locate import elements_holding
 from .kinematics import deformation_gradient, operator
 
+
 class PointEvaluator:
     """Displacement, J and von Mises stress at fixed points (mesh coordinates).
 

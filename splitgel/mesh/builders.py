@@ -68,8 +68,8 @@ def _plane_tags(mesh, lengths, names):
     for k, L in enumerate(lengths):
         tol = 1e-9 * L
         lo, hi = names[k]
-        tags[lo] = mesh.facets_satisfying(lambda x, k=k: np.abs(x[k]) < tol, boundaries_only=True)
-        tags[hi] = mesh.facets_satisfying(lambda x, k=k, L=L: np.abs(x[k] - L) < tol,
+        tags[lo] = mesh.facets_satisfying(lambda x, k=k, tol=tol: np.abs(x[k]) < tol, boundaries_only=True)
+        tags[hi] = mesh.facets_satisfying(lambda x, k=k, L=L, tol=tol: np.abs(x[k] - L) < tol,
                                           boundaries_only=True)
     return mesh.with_boundaries(tags)
 

@@ -20,8 +20,8 @@ from ..coupling.driver import CoupledState
 from ..errors import NumericalFailure
 from ..scene import gel_of
 from .directory import RunDirectory
-from .frames import FieldWriter
 from .fields import FieldTransfer
+from .frames import FieldWriter
 from .interrupt import StopRequest, stop_between_steps
 from .probes import Probes
 from .setup import bath_jump_mu, build_mesh, free_axis, initial_stretches, probe_points
@@ -139,7 +139,7 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
     not yielded again: it is already in history and fields).
     """
     first = True
-    for t, s in tr.split.run(state):
+    for _t, s in tr.split.run(state):
         if first and resume:
             first = False
             continue  # the checkpointed state is already in history and fields
