@@ -9,12 +9,12 @@ analytic homogeneous equilibria and from the solvent ledger.
 import json
 import math
 
-import gmsh_meshes as gm
 import meshio
 import numpy as np
 import pytest
 import skfem
 
+import gmsh_meshes as gm
 from splitgel.cli import main
 from splitgel.equilibrium import free_swelling, uniaxial
 from splitgel.errors import InputError

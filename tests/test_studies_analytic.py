@@ -1,11 +1,12 @@
 """The analytic studies (Figs. 3-5, the paper's quoted values) run and return the checked numbers."""
 
+import numpy as np
+import pytest
+
 import fig3_free_swelling
 import fig4_uniaxial
 import fig5_s33
-import numpy as np
 import paper_values
-import pytest
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

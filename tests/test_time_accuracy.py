@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.linalg import expm
-from test_coupling_driver import GEL, J0, T_COLD, T_HOT, ToyHeat, cooled_gel
 
 from splitgel.coupling.driver import CoupledState, OperatorSplit, StepControl
 from splitgel.coupling.ports import FrozenMechanics
 from splitgel.coupling.timestep import Controller, coefficients, error_norm, lte_factor, predict
+from test_coupling_driver import GEL, J0, T_COLD, T_HOT, ToyHeat, cooled_gel
 
 # --- the formulas ------------------------------------------------------------------------
 
@@ -156,10 +156,9 @@ def test_checkpointed_state_continues_bit_identically():
 
 def test_on_the_layer_bdf2_mu_increments_keep_the_sign_pattern_of_implicit_euler(tmp_path):
     # issue 9: the scheme must not ring in time; the layer scene, method 1, 8 Q2 cells
-    from test_run_transient import ROOT
-
     from splitgel.run.transient import TransientRun
     from splitgel.scene import load_scene
+    from test_run_transient import ROOT
 
     def sign_changes(scheme):
         scene = load_scene(ROOT / "studies" / "layer_method1.toml",

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 import skfem
-import transport_series as ts
 
+import transport_series as ts
 from splitgel.material import law
 from splitgel.material.params import Gel
 from splitgel.material.thermal import WATER_AND_PNIPAM

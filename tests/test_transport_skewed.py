@@ -12,7 +12,6 @@ import pytest
 pytest.importorskip("gmsh")
 
 import transport_mms
-
 from splitgel.mesh.quality import nonorthogonality
 from splitgel.transport.bridge import MeshView
 from splitgel.transport.operator import FVOperator

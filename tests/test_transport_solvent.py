@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 import skfem
-from transport_mms import mms_error
 
 from splitgel.material import law
 from splitgel.material.params import Gel
 from splitgel.transport import SolventTransport
+from transport_mms import mms_error
 
 
 def _box(n, dim):

@@ -22,13 +22,12 @@ DESCRIPTION = "heat-only cube scene (the run directory path) vs the product seri
 
 def run(out: Path, quick: bool = False):
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from transport_series import slab_series
-
     from splitgel.material import WATER_AND_PNIPAM as ph
     from splitgel.report import Report
     from splitgel.run import run_scene
     from splitgel.run.figures import read_history
     from splitgel.scene import load_scene
+    from transport_series import slab_series
 
     root = Path(__file__).resolve().parents[1]
     rows = []

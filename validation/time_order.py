@@ -95,10 +95,9 @@ def _layer_rows(method, rtols, workdir):
 
 
 def _heat_rows(n, rtols, workdir):
-    from transport_series import slab_series
-
     from splitgel.material.thermal import WATER_AND_PNIPAM, ThermalPhases
     from splitgel.run.transient import TransientRun
+    from transport_series import slab_series
 
     J = LAM_303 ** 3
     k293 = float(WATER_AND_PNIPAM.k_solvent(293.0))
