@@ -65,12 +65,13 @@ def plot_work_precision(rows: list[dict], path: Path, title: str = "") -> bool:
     pts = [r for r in rows if _positive(r.get("error")) and _positive(r.get("wall_time_s"))]
     if not pts:
         return False
-    import matplotlib
+    # the object API on an Agg canvas: never pyplot, so the caller's backend is left alone
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig = Figure(figsize=(6, 4.5))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     series: dict[str, list[dict]] = {}
     for r in pts:
         series.setdefault(str(r.get("series", "")), []).append(r)
@@ -85,7 +86,6 @@ def plot_work_precision(rows: list[dict], path: Path, title: str = "") -> bool:
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return True
 
 

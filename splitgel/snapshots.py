@@ -36,10 +36,12 @@ def read_frames(xdmf):
 
 def snapshot_figure(xdmf, png, times=None, title="", view=(25, 35)):
     """Draw the deformed outer faces at (the frames nearest to) ``times``; return the frame times."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # the object API on an Agg canvas: never pyplot, so the caller's backend is left alone
+    from matplotlib import colormaps
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     points, cells, frames = read_frames(xdmf)
@@ -52,8 +54,9 @@ def snapshot_figure(xdmf, png, times=None, title="", view=(25, 35)):
     picks = sorted({int(np.argmin(np.abs(np.log(np.maximum(ts, 1e-300)) - np.log(t)))) for t in times})
     quads = boundary_quads(cells)
     umax = max(float(np.max(np.linalg.norm(frames[k][1], axis=1))) for k in picks) or 1.0
-    fig = plt.figure(figsize=(3.2 * len(picks), 3.6))
-    cmap = plt.get_cmap("viridis")
+    fig = Figure(figsize=(3.2 * len(picks), 3.6))
+    FigureCanvasAgg(fig)
+    cmap = colormaps["viridis"]
     extent = float(np.max(points + frames[picks[-1]][1]))
     for i, k in enumerate(picks):
         t, u = frames[k]
@@ -67,9 +70,8 @@ def snapshot_figure(xdmf, png, times=None, title="", view=(25, 35)):
         ax.view_init(*view)
         ax.set_title(f"tbar = {t:.3g}", fontsize=9)
         ax.set_axis_off()
-    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, umax))
+    sm = ScalarMappable(cmap=cmap, norm=Normalize(0, umax))
     fig.colorbar(sm, ax=fig.axes, shrink=0.6, label="|u| (mesh units)")
     fig.suptitle(title)
     fig.savefig(png, dpi=110)
-    plt.close(fig)
     return [float(ts[k]) for k in picks]

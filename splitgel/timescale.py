@@ -124,14 +124,15 @@ def _table(out, result):
 
 
 def _plots(out, histories, rows):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # the object API on an Agg canvas: never pyplot, so the caller's backend is left alone
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     fig_dir = out / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    fig = Figure(figsize=(6.5, 4.2))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
     for (label, h), row in zip(histories.items(), rows):
         pos = h["tbar"] > 0
         ax.semilogx(h["tbar"][pos], h["D.stretch"][pos], label=f"{label}")
@@ -144,11 +145,12 @@ def _plots(out, histories, rows):
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(fig_dir / "timescale.png", dpi=120)
-    plt.close(fig)
     for tag, label in (("a", "method 1"), ("b", "method 2")):
         h = histories[label]
         pos = h["tbar"] > 0
-        fig, ax = plt.subplots(figsize=(6, 4))
+        fig = Figure(figsize=(6, 4))
+        FigureCanvasAgg(fig)
+        ax = fig.subplots()
         for p in "ABCD":
             ax.semilogx(h["tbar"][pos], h[f"{p}.stretch"][pos], label=p)
         ax.set_xlabel("tbar = D t / L^2")
@@ -158,4 +160,3 @@ def _plots(out, histories, rows):
         ax.grid(True, which="both", alpha=0.3)
         fig.tight_layout()
         fig.savefig(fig_dir / f"fig10{tag}_{label.replace(' ', '')}.png", dpi=120)
-        plt.close(fig)

@@ -19,10 +19,9 @@ def read_history(path) -> dict:
 
 def history_figure(rd) -> None:
     """figures/history.png: probe stretch (and T, mu where solved) against tbar."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # the object API on an Agg canvas: never pyplot, so the caller's backend is left alone
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     h = read_history(rd.path / "history.csv")
     if not h or len(h["tbar"]) < 2:
@@ -33,7 +32,9 @@ def history_figure(rd) -> None:
     present = [(suffix, label) for suffix, label in groups if any(k.endswith("." + suffix) for k in h)]
     if not present:
         present = [("volume_ratio", "volume ratio")]
-    fig, axes = plt.subplots(len(present), 1, figsize=(6, 2.6 * len(present) + 0.6), sharex=True, squeeze=False)
+    fig = Figure(figsize=(6, 2.6 * len(present) + 0.6))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(present), 1, sharex=True, squeeze=False)
     for ax, (suffix, label) in zip(axes[:, 0], present):
         keys = [k for k in h if k.endswith("." + suffix)] or ["volume_ratio"]
         for k in keys:
@@ -46,4 +47,3 @@ def history_figure(rd) -> None:
     axes[0, 0].set_title(rd.scene["scene"]["name"])
     fig.tight_layout()
     fig.savefig(rd.path / "figures" / "history.png", dpi=110)
-    plt.close(fig)
