@@ -37,6 +37,7 @@ from .api import (
     validate,
 )
 
+# the one place the version is written: pyproject.toml reads it from here (tool.setuptools.dynamic)
 __version__ = "0.1.0"
 
 __all__ = ["InputError", "NumericalFailure", "Run", "Scene", "State", "__version__", "equilibrium",

@@ -24,6 +24,16 @@ def test_version(capsys):
     assert capsys.readouterr().out.strip() == f"splitgel {__version__}"
 
 
+def test_version_is_written_once():
+    # pyproject.toml takes it from splitgel.__version__; the installed metadata agrees
+    import importlib.metadata
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert "version" not in project and "version" in project["dynamic"]
+    assert importlib.metadata.version("splitgel") == __version__
+
+
 def test_broken_pipe_is_quiet():
     proc = subprocess.Popen([sys.executable, "-m", "splitgel", "equilibrium", "free", "--T-range", "280", "320",
                              "--points", "20000"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
