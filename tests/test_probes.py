@@ -49,7 +49,7 @@ def test_point_on_a_bath_facet_takes_the_bath_value_and_values_stay_in_range():
 
 def test_quadrature_reconstruction_keeps_cell_means_and_is_exact_for_linear_fields():
     mech = GelMechanics(box([1.0, 1.0, 1.0], 4), GEL, F0=2.0, order=2)
-    xq = mech.sbasis.global_coordinates().value
+    xq = np.asarray(mech.sbasis.global_coordinates())
     rec = QuadratureReconstruction(mech.mesh, xq, mech.sbasis.dx, mech.mesh.boundaries["xmax"])
     rng = np.random.default_rng(1)
     v = rng.uniform(-1.0, 0.0, mech.nel)

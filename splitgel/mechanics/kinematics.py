@@ -58,11 +58,12 @@ def gradient_operator(sbasis, kind: str):
             B[:, :, p, a * dim + i] = field.grad[K]
     dx = sbasis.dx.copy()
     if kind == "axisymmetric":
-        R = sbasis.global_coordinates().value[0]
+        # a DiscreteField is an ndarray (scikit-fem >= 8); its .value is deprecated
+        R = np.asarray(sbasis.global_coordinates())[0]
         if np.any(R <= 0):
             raise ValueError("axisymmetric mesh must lie in x = r > 0")
         for a in range(nb):
-            B[:, :, len(pl) - 1, a * dim] = sbasis.basis[a][0].value / R
+            B[:, :, len(pl) - 1, a * dim] = np.asarray(sbasis.basis[a][0]) / R
         dx = dx * R
     return B, dx
 

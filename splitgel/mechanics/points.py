@@ -72,7 +72,7 @@ class PointEvaluator:
         out = np.zeros((self.npoints, dim))
         for i, _, _, dofs, _, basis in self._pairs:
             ue = u[dofs].reshape(-1, dim)
-            phi = np.array([basis.basis[a][0].value[0, 0] for a in range(ue.shape[0])])
+            phi = np.array([np.asarray(basis.basis[a][0])[0, 0] for a in range(ue.shape[0])])
             out[i] = phi @ ue  # continuous: every element gives the same value
         return out
 

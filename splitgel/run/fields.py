@@ -36,7 +36,7 @@ class FieldTransfer:
         mesh = mech.mesh
         facets = [np.asarray(mesh.boundaries[b]) for b in bath_faces if b in (mesh.boundaries or {})]
         fixed = np.concatenate(facets) if facets else np.zeros(0, dtype=np.int64)
-        xq = mech.sbasis.global_coordinates().value  # (dim, nel, nqp)
+        xq = np.asarray(mech.sbasis.global_coordinates())  # (dim, nel, nqp)
         self.recon = QuadratureReconstruction(mesh, xq, mech.sbasis.dx, fixed)
         self.mu_bath, self.T_bath = float(mu_bath), float(T_bath)
         #: the bath acts from t = 0+ on: the t = 0 state is the mesh state, solved with
