@@ -16,7 +16,6 @@ from splitgel.coupling.ports import FrozenMechanics
 from splitgel.coupling.timestep import Controller, coefficients, error_norm, lte_factor, predict
 from test_coupling_driver import GEL, J0, T_COLD, T_HOT, ToyHeat, cooled_gel
 
-
 # --- the formulas ------------------------------------------------------------------------
 
 def test_bdf2_coefficients_and_error_constant_at_constant_steps():
@@ -69,8 +68,8 @@ def _heat_run(scheme, dt, t_end, n=10):
     ctl = StepControl(t_end=t_end, dt0=dt, dt_max=dt, dt_min=1e-14, growth=1.0, scheme=scheme, max_change=1e9)
     drv = OperatorSplit(mech, GEL, J0, heat=heat, control=ctl, T_bath=T_COLD, T_init=T_HOT)
     st = drv.initial_state(np.zeros(1), np.zeros(n), np.full(n, T_HOT))
-    for _, st in drv.run(st):
-        pass
+    for _, item in drv.run(st):
+        st = item
     return st
 
 
