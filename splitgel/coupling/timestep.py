@@ -42,8 +42,6 @@ import numpy as np
 #: largest step ratio h_{n+1}/h_n for BDF2 (zero-stable below 1 + sqrt 2 = 2.414)
 MAX_RATIO = 2.0
 
-SCHEMES = ("bdf2", "euler")
-
 #: atol = 0 means AUTO_ATOL x rtol x the field's jump: the error stays relative to the
 #: distance from the bath down to 1 % of the jump (t99), absolute below that
 AUTO_ATOL = 1e-2
