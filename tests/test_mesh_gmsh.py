@@ -204,14 +204,13 @@ def test_static_free_swelling_reaches_the_analytic_state(files, tmp_path, name):
     assert s["final"]["volume_ratio"] == pytest.approx(s1.J / s0.J, rel=1e-8)
 
 
-# The ledger's error is relative to the inflow so far and scales with time.tol (the
-# fixed-stress residual): tbar = 0.05 (about 1 % swelling) closes it to 6.7e-9 on the
-# hexes with the default 1e-8.  On these quads it is 3.9e-7 / 2.5e-7 at the default,
-# 2.0e-8 at 1e-9 (recombined); tighter, the fixed-stress loop stalls (recombined at 1e-10:
-# 1288 steps and cut-backs; subdivided already at 1e-9), so 1e-8 is not a robust bound on
-# the quads: recombined is held to 5e-8 at tol = 1e-9, subdivided to 5e-7 at the default.
-@pytest.mark.parametrize("name, tol, bound", [("hex-extruded", 1e-8, 1e-8), ("quad-recombined", 1e-9, 5e-8),
-                                              ("quad-subdivided", 1e-8, 5e-7)])
+# The ledger's error is relative to the inflow so far (tbar = 0.05: about 1 % swelling).
+# Each step stores what the last one left unbooked (the driver's carry), so the error is
+# one step's fixed-stress residual, not their sum.  Measured at the default time.tol:
+# 3.8e-8 on the recombined quads (before the carry: 3.9e-7), within 1e-8 on the others;
+# the recombined quads close to 1e-8 at time.tol = 1e-9.
+@pytest.mark.parametrize("name, tol, bound", [("hex-extruded", 1e-8, 1e-8), ("quad-recombined", 1e-9, 1e-8),
+                                              ("quad-subdivided", 1e-8, 1e-8)])
 def test_method1_transient_closes_the_solvent_ledger(files, tmp_path, name, tol, bound):
     element = name.split("-")[0]
     three = element == "hex"
