@@ -131,7 +131,7 @@ def test_scene_history_has_lambda_min_empty_where_not_computed(tmp_path):
     assert {e["event"] for e in summary["stability"]["losses"]} == {"loss", "regain"}
 
 
-@pytest.mark.parametrize("stab, match", [({"on_loss": "stop"}, "not implemented"),
+@pytest.mark.parametrize("stab, match", [({"on_loss": "stop"}, "stability.on_loss must be"),
                                          ({"on_loss": "explode"}, "stability.on_loss"),
                                          ({"every": 0}, "stability.every")])
 def test_stability_keys_are_checked(stab, match):

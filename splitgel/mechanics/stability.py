@@ -134,15 +134,12 @@ class StabilityMonitor:
         Compute at every ``every``-th point (the first included).
     modes : int
         Eigenvalues computed per point.
-    on_loss : {"report"}
-        What a loss of stability does: ``"report"`` logs it and records it in
-        :attr:`losses`.
+
+    A loss of stability is logged and recorded in :attr:`losses`.
     """
 
-    def __init__(self, mech, every=1, modes=3, on_loss="report"):
-        if on_loss != "report":
-            raise NotImplementedError(f"stability.on_loss = {on_loss!r}: only \"report\" is implemented")
-        self.mech, self.every, self.modes, self.on_loss = mech, int(every), int(modes), on_loss
+    def __init__(self, mech, every=1, modes=3):
+        self.mech, self.every, self.modes = mech, int(every), int(modes)
         self.M = mass_matrix(mech)
         self.count = 0
         #: (lambda_min, value, dparam_ds, negative count) of the last computed point

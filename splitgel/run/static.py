@@ -67,8 +67,7 @@ def static_points(scene: dict, built: dict | None = None):
         from ..mechanics.stability import StabilityMonitor
 
         st = scene["stability"]
-        monitor = built["stability"] = StabilityMonitor(mech, every=st["every"], modes=st["modes"],
-                                                        on_loss=st["on_loss"])
+        monitor = built["stability"] = StabilityMonitor(mech, every=st["every"], modes=st["modes"])
     try:
         for value, res, extra in (_arclength_path if arc else _parameter_path)(scene, mech, param):
             T = value if param == "T" else T0

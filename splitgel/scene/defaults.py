@@ -119,7 +119,7 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "every": (1, "compute at every N-th converged point (empty history cell elsewhere)"),
         "modes": (3, "eigenvalues computed per point"),
         "on_loss": ("report", 'what a loss of stability does: "report" (log it, list it in summary.json with its '
-                              'class: limit point or bifurcation); "stop" and "perturb" are not implemented yet'),
+                              'class: limit point or bifurcation), the only action'),
     },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),
