@@ -36,6 +36,13 @@ DESCRIPTION = "seconds per Newton iteration (assembly, solve) on 16^3 Q1 and 8^3
 TARGETS = {1: 2.0, 2: 3.0}
 
 
+def cube_mechanics(n: int, order: int, solver: str) -> GelMechanics:
+    """The benchmark body: a unit cube of n^3 hexes, free-swollen at 303 K, two rollers and a fixed face."""
+    return GelMechanics(box([1, 1, 1], n), Gel(Nv=0.01), F0=2.200703, order=order,
+                        bcs={"xmin": "symmetry", "ymin": "symmetry", "zmin": "fixed"},
+                        solver=solver, T_ref=303.0)
+
+
 def _newton_row(mech, T):
     res = mech.solve(0.0, T)
     r = res.residual_norms
@@ -54,9 +61,7 @@ def run(out: Path, quick: bool = False) -> Report:
     for n, order in cases:
         for solver in solvers:
             t0 = time.perf_counter()
-            mech = GelMechanics(box([1, 1, 1], n), Gel(Nv=0.01), F0=2.200703, order=order,
-                                bcs={"xmin": "symmetry", "ymin": "symmetry", "zmin": "fixed"},
-                                solver=solver, T_ref=303.0)
+            mech = cube_mechanics(n, order, solver)
             setup = time.perf_counter() - t0
             u = mech.initial_guess()
             t0 = time.perf_counter()

@@ -48,14 +48,11 @@ def one(n: int, order: int, solver: str, T: float = 300.0) -> dict:
     """One Newton solve 303 K -> ``T`` (this process): the row of the report."""
     import time
 
-    from splitgel.material.params import Gel
-    from splitgel.mechanics import GelMechanics
-    from splitgel.mesh import box
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_mechanics import cube_mechanics
 
     t0 = time.perf_counter()
-    mech = GelMechanics(box([1, 1, 1], n), Gel(Nv=0.01), F0=2.200703, order=order,
-                        bcs={"xmin": "symmetry", "ymin": "symmetry", "zmin": "fixed"},
-                        solver=solver, T_ref=303.0)
+    mech = cube_mechanics(n, order, solver)
     setup = time.perf_counter() - t0
     c0 = time.process_time()
     res = mech.solve(0.0, T)
