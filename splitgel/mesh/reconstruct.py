@@ -34,7 +34,14 @@ import scipy.sparse as sp
 from .locate import elements_holding
 
 
-def gradient_operator(mesh, xc, fixed):
+def neighbours(mesh) -> np.ndarray:
+    """``(nfacets per cell, ncells)``: the cell across each facet of each cell, -1 on the boundary."""
+    t2f = mesh.t2f
+    a, b = mesh.f2t[0, t2f], mesh.f2t[1, t2f]
+    return np.where(a == np.arange(t2f.shape[1])[None, :], b, a)
+
+
+def gradient_operator(mesh, xc, fixed, other=None):
     """The least-squares cell gradients as linear maps of the cell values and the boundary value.
 
     Parameters
@@ -44,6 +51,8 @@ def gradient_operator(mesh, xc, fixed):
         Cell centres.
     fixed : ndarray (nfacets,) of bool
         Facets held at the boundary value.
+    other : ndarray, optional
+        :func:`neighbours` of the mesh, if already at hand.
 
     Returns
     -------
@@ -56,9 +65,8 @@ def gradient_operator(mesh, xc, fixed):
     dim, ncells = xc.shape
     xf = mesh.p[:, mesh.facets].mean(axis=1)
     t2f = mesh.t2f  # (nf, ncells)
-    a, b = mesh.f2t[0, t2f], mesh.f2t[1, t2f]
     cells = np.broadcast_to(np.arange(ncells), t2f.shape)
-    other = np.where(a == cells, b, a)  # -1 on the boundary
+    other = neighbours(mesh) if other is None else other
     interior = other >= 0
     bath = ~interior & fixed[t2f]
     d = np.where(interior[None], xc[:, np.maximum(other, 0)], xf[:, t2f]) - xc[:, None, :]
@@ -82,12 +90,8 @@ def gradient_operator(mesh, xc, fixed):
     return G, gb, bath.any(axis=0)
 
 
-def _neighbour_range(mesh, v, v_b, touches):
+def _neighbour_range(other, v, v_b, touches):
     """Per cell: min and max over the cell, its facet neighbours and (where it touches the bath) v_b."""
-    t2f = mesh.t2f
-    cells = np.broadcast_to(np.arange(v.size), t2f.shape)
-    a, b = mesh.f2t[0, t2f], mesh.f2t[1, t2f]
-    other = np.where(a == cells, b, a)
     nb = np.where(other >= 0, v[np.maximum(other, 0)], v[None, :])
     lo, hi = np.minimum(v, nb.min(axis=0)), np.maximum(v, nb.max(axis=0))
     lo = np.where(touches, np.minimum(lo, v_b), lo)
@@ -119,11 +123,12 @@ class QuadratureReconstruction:
     """
 
     def __init__(self, mesh, xq, dx, fixed_facets=()):
-        self.mesh = mesh
+        #: the cell across each facet, kept: the limiter needs it at every evaluation
+        self.other = neighbours(mesh)
         fixed = np.zeros(mesh.facets.shape[1], bool)
         fixed[np.asarray(fixed_facets, dtype=np.int64)] = True
         xc = np.einsum("icq,cq->ic", xq, dx) / dx.sum(axis=1)
-        self.G, self.gb, self.touches = gradient_operator(mesh, xc, fixed)
+        self.G, self.gb, self.touches = gradient_operator(mesh, xc, fixed, self.other)
         self.offset = xq - xc[:, :, None]
 
     def values(self, v, v_b=0.0) -> np.ndarray:
@@ -131,7 +136,7 @@ class QuadratureReconstruction:
         v = np.asarray(v, float)
         g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
         delta = np.einsum("icq,ic->cq", self.offset, g)
-        lo, hi = _neighbour_range(self.mesh, v, float(v_b), self.touches)
+        lo, hi = _neighbour_range(self.other, v, float(v_b), self.touches)
         return v[:, None] + _limit(v, delta, lo, hi)[:, None] * delta
 
 
@@ -150,9 +155,10 @@ class PointReconstruction:
         pts = np.asarray(points, dtype=float).reshape(-1, mesh.p.shape[0])
         fixed = np.zeros(mesh.facets.shape[1], bool)
         fixed[np.asarray(fixed_facets, dtype=np.int64)] = True
-        self.mesh = mesh
+        #: the cell across each facet, kept: the limiter needs it at every evaluation
+        self.other = neighbours(mesh)
         xc = mesh.p[:, mesh.t].mean(axis=1)
-        self.G, self.gb, self.touches = gradient_operator(mesh, xc, fixed)
+        self.G, self.gb, self.touches = gradient_operator(mesh, xc, fixed, self.other)
         size = float(np.ptp(mesh.p, axis=1).max())
         #: per point: (cells holding it, their offsets x - x_c) or None on a bath facet
         self.holders: list = []
@@ -170,7 +176,7 @@ class PointReconstruction:
         """Point values of the cell field ``v`` (ncells,) with boundary value ``v_b``."""
         v = np.asarray(v, float)
         g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
-        lo, hi = _neighbour_range(self.mesh, v, float(v_b), self.touches)
+        lo, hi = _neighbour_range(self.other, v, float(v_b), self.touches)
         out = np.empty(len(self.holders))
         for i, h in enumerate(self.holders):
             if h is None:
