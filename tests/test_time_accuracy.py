@@ -171,3 +171,27 @@ def test_on_the_layer_bdf2_mu_increments_keep_the_sign_pattern_of_implicit_euler
         return [int(np.sum(np.diff(np.sign(d[big[:, c], c])) != 0)) for c in range(mu.shape[1])]
 
     assert sign_changes("bdf2") == sign_changes("euler")
+
+
+def test_a_step_whose_temperature_leaves_bath_and_initial_is_rejected():
+    # BDF2 is not monotone; a step whose T leaves [bath, initial] beyond the tolerance is
+    # rejected like one whose error is too large. Here the heat solve undershoots the
+    # bath by 1 K in one cell on its second call: that step must be retried, and no state may undershoot.
+    class Undershoot(ToyHeat):
+        def solve(self, dt, T_old, J, Jp, Cinv_p):
+            T, info = super().solve(dt, T_old, J, Jp, Cinv_p)
+            if self.calls == 2:
+                T = T.copy()
+                T[-1] = T_COLD - 1.0  # the cell at the bath, 1 K below it
+            return T, info
+
+    n = 10
+    heat = Undershoot(n, T_bath=T_COLD, alpha=1.0)
+    mech = FrozenMechanics(n, 1, J0, 3.0)
+    # no error control (rtol = 0): only the bounds test can catch the undershoot
+    ctl = StepControl(t_end=0.01, dt0=1e-4, dt_max=1.0, scheme="bdf2", rtol=0.0, max_change=10.0)
+    drv = OperatorSplit(mech, GEL, J0, heat=heat, control=ctl, T_bath=T_COLD, T_init=T_HOT, T_scale=T_HOT - T_COLD)
+    states = [s for _, s in drv.run(drv.initial_state(np.zeros(1), np.zeros(n), np.full(n, T_HOT)))]
+    assert states[-1].totals["rejected"] >= 1
+    assert min(s.T.min() for s in states) >= T_COLD - 1e-6
+    assert states[-1].t == pytest.approx(0.01)
