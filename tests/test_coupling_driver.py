@@ -71,7 +71,7 @@ class ToyMechanics:
         self.n, self.J0, self.gel, self.dim = n, J0, gel, 1
         self.calls = 0
 
-    def solve(self, mu, T, u0):
+    def solve(self, mu, T, u0, looseness=1.0):
         self.calls += 1
         J, ok, its = free_J(mu, T, u0, self.gel)
         return SimpleNamespace(u=J, converged=ok, iterations=its, message="" if ok else "toy Newton stalled",
@@ -328,7 +328,7 @@ class FlakyMechanics(ToyMechanics):
         super().__init__(n)
         self.max_dmu, self.failures = max_dmu, 0
 
-    def solve(self, mu, T, u0):
+    def solve(self, mu, T, u0, looseness=1.0):
         ref = free_mu(np.asarray(u0, float), T)
         if np.max(np.abs(np.asarray(mu) - ref)) > self.max_dmu:
             self.failures += 1
@@ -356,7 +356,7 @@ class DeadMechanics(ToyMechanics):
         super().__init__(n)
         self.initial = True
 
-    def solve(self, mu, T, u0):
+    def solve(self, mu, T, u0, looseness=1.0):
         if self.initial:
             self.initial = False
             return super().solve(mu, T, u0)
@@ -383,7 +383,7 @@ def test_mechanics_that_always_fails_raises_numerical_failure():
 
 def test_initial_mechanics_failure_is_a_numerical_failure():
     class Never(ToyMechanics):
-        def solve(self, mu, T, u0):
+        def solve(self, mu, T, u0, looseness=1.0):
             return SimpleNamespace(u=u0, converged=False, iterations=1, message="no initial state")
 
     drv = OperatorSplit(Never(3), GEL, J0, solvent=ToySolvent(3))
@@ -400,7 +400,7 @@ class PoisonedMechanics(ToyMechanics):
         super().__init__(n)
         self.bad_calls, self.value, self.cell, self.seen = bad_calls, value, cell, -1
 
-    def solve(self, mu, T, u0):
+    def solve(self, mu, T, u0, looseness=1.0):
         self.seen += 1
         res = super().solve(mu, T, u0)
         if 0 < self.seen <= self.bad_calls:
@@ -594,7 +594,7 @@ class ReversedThermalMechanics(ToyMechanics):
         super().__init__(n, J0=J0)
         self.T_ref = T_ref
 
-    def solve(self, mu, T, u0):
+    def solve(self, mu, T, u0, looseness=1.0):
         return super().solve(mu, 2 * self.T_ref - np.asarray(T), u0)
 
     def cell_fields(self, u, mu, T):

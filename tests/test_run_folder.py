@@ -351,3 +351,22 @@ def test_resume_refuses_a_fields_file_shorter_than_the_checkpoint(tmp_path, caps
         f.attrs["times"] = []  # the checkpoint was written after its first frame
     code, err = _run(capsys, "--out", str(out), "--resume")
     _one_line(code, err, "frames")
+
+
+def test_method1_kill_then_resume_repeats_the_run_exactly(tmp_path):
+    """The mechanics keeps its factorisation across steps; the runner drops it at each
+    checkpoint, so a run resumed from one repeats the original to the last bit."""
+    sets = _sets("mesh.order=2", "output.checkpoint_every=3")
+    ref = tmp_path / "ref"
+    assert _cli(M1, "--out", str(ref), *sets).returncode == 0
+    out = tmp_path / "run"
+    # killed once the checkpoint of step 6 is complete (steps 0 and 3 before it): the resumed run
+    # starts step 7 with nothing kept, and so did the original (without the drop, row 8 differs)
+    r = _cli(M1, "--out", str(out), *sets, env={"SPLITGEL_TEST_KILL_AT": "manifest-renamed:3"})
+    assert r.returncode == 137, r.stderr
+    done = _cli("--out", str(out), "--resume")
+    assert done.returncode == 0, done.stderr
+    ha, hb = read_history(ref / "history.csv"), read_history(out / "history.csv")
+    assert len(ha["tbar"]) == len(hb["tbar"]) > 6
+    for col in ha:
+        np.testing.assert_array_equal(hb[col], ha[col], err_msg=col)

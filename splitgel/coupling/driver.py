@@ -71,7 +71,12 @@ class StepControl:
     fs_beta: float = 1.0
     #: Anderson acceleration depth of the fixed-stress iteration on mu (0 = plain iteration)
     fs_anderson: int = 3
-    #: modified Newton in the mechanics (keep its tangent factorisation between solves)
+    #: inexact mechanics in the fixed-stress loop: a solve stops at ``fs_forcing x (mass
+    #: residual / tol)`` times the mechanics' tolerance (at least 1x); the accepted state is
+    #: always an exact solve (0: every solve exact)
+    fs_forcing: float = 0.0
+    #: modified Newton in the mechanics (keep its tangent factorisation between solves and
+    #: steps, until it contracts poorly or :meth:`OperatorSplit.forget_factorizations`)
     reuse_factorization: bool = True
     #: accepted steps at most (0: no limit): a run creeping at tiny steps stops with a diagnosis
     max_steps: int = 0
@@ -403,15 +408,20 @@ class OperatorSplit:
             ok &= float(np.max(np.abs(state.T - self.T_bath))) < tol * (self.T_scale or 1.0)
         return ok
 
-    # -- one step ------------------------------------------------------------
-    def step(self, state: CoupledState, dt: float):
-        """One step of size ``dt`` from ``state`` (the scheme's coefficients from its history)."""
-        # kept factorisations serve the iterations of one step only: a step then depends on
-        # its start state alone, so a resumed run repeats the original bit for bit
+    def forget_factorizations(self):
+        """Drop every kept factorisation and preconditioner (mechanics and transport).
+
+        Kept ones make a step depend on the steps before it; a runner calls this after
+        each checkpoint, so that a run resumed from it repeats the original bit for bit.
+        """
         for port in (self.mech, self.solvent, self.heat):
             forget = getattr(port, "forget_factorizations", None)
             if forget is not None:
                 forget()
+
+    # -- one step ------------------------------------------------------------
+    def step(self, state: CoupledState, dt: float):
+        """One step of size ``dt`` from ``state`` (the scheme's coefficients from its history)."""
         coef = self._coefficients(state, dt)
         prev = state.past[0] if coef.bdf2 else None
         totals = dict(state.totals)
@@ -473,8 +483,8 @@ class OperatorSplit:
         E = D + coef.beta * e_n
         return E, E - E_n
 
-    def _mechanics(self, mu, T, u0, totals, stats, state, dt):
-        res = self.mech.solve(mu, T, u0)
+    def _mechanics(self, mu, T, u0, totals, stats, state, dt, looseness=1.0):
+        res = self.mech.solve(mu, T, u0, looseness=looseness)
         totals["mechanics assembly"] += getattr(res, "time_assembly", 0.0)
         totals["mechanics solve"] += getattr(res, "time_solve", 0.0)
         stats["newton_iterations"] += res.iterations
@@ -573,6 +583,7 @@ class OperatorSplit:
         extra = self._thermal_rate(state, T_new, dt)
         X, Gs = [], []  # histories of x_k and g_k
         r, resid = np.inf, None
+        exact = True  # f_k is an equilibrium to the mechanics' full tolerance
         for k in range(c.iterations + 1):
             cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
             spinodal = _spinodal(cap, stats)
@@ -589,6 +600,21 @@ class OperatorSplit:
                 resid = resid - ex * dt
             resid = np.abs(resid)
             r = float(np.max(resid))
+            if k > 0 and r < c.tol and not exact:
+                # converged with an inexact equilibrium: solve it exactly at the same x (the
+                # fixed point must be the monolithic one).  Its change of J' moves the balance
+                # by at most that much, so when both together stay below tol it is accepted
+                # as it is, the change booked in the defect; otherwise the balance is judged again
+                u_e, fields_e = self._mechanics(x, T_new, u_k, totals, stats, state, dt)
+                moved = fields_e["Jp"] - fields_k["Jp"]
+                stats["fs_iterations"] = k + 1
+                if r + float(np.max(np.abs(moved))) < c.tol:
+                    stats["mass_residual"] = r
+                    stats["defect"] = moved - cap / self.J0 * g
+                    stats["inflow"] = getattr(info, "inflow", None)
+                    return u_e, x, fields_e
+                u_k, fields_k, exact = u_e, fields_e, True
+                continue
             if k > 0 and r < c.tol:
                 stats["fs_iterations"] = k
                 stats["mass_residual"] = r
@@ -610,7 +636,11 @@ class OperatorSplit:
                 X.pop(0)
                 Gs.pop(0)
             x = x_next
-            u_k, fields_k = self._mechanics(x, T_new, u_k, totals, stats, state, dt)
+            # the equilibrium is needed only about as accurately as the balance holds so far
+            # (Eisenstat-Walker-like forcing; fs_forcing 0.1 measured best, see the issue-10 notes)
+            loose = max(1.0, c.fs_forcing * r / c.tol) if c.fs_forcing > 0 else 1.0
+            u_k, fields_k = self._mechanics(x, T_new, u_k, totals, stats, state, dt, looseness=loose)
+            exact = loose == 1.0
             stats["fs_iterations"] = k + 1
         raise _not_converged(c, r, resid, spinodal)
 

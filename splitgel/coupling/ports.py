@@ -16,9 +16,10 @@ import numpy as np
 class MechanicsPort(Protocol):
     """Quasi-static equilibrium at given cell fields mu and T."""
 
-    def solve(self, mu: np.ndarray, T: np.ndarray, u0: np.ndarray):
+    def solve(self, mu: np.ndarray, T: np.ndarray, u0: np.ndarray, looseness: float = 1.0):
         """Return an object with ``u``, ``converged``, ``iterations``, ``message``,
-        ``time_assembly`` and ``time_solve`` (seconds)."""
+        ``time_assembly`` and ``time_solve`` (seconds); ``looseness`` >= 1 scales the
+        tolerances (an inexact solve)."""
 
     def cell_fields(self, u: np.ndarray, mu: np.ndarray, T: np.ndarray) -> dict:
         """``J, Jp, Ibar, sigma_m`` (ncells,) and ``Cinv_p`` (dim, dim, ncells)."""
@@ -53,7 +54,7 @@ class FrozenMechanics:
     def __init__(self, ncells: int, dim: int, J0: float, Ibar0: float):
         self.ncells, self.dim, self.J0, self.Ibar0 = ncells, dim, J0, Ibar0
 
-    def solve(self, mu, T, u0):
+    def solve(self, mu, T, u0, looseness=1.0):
         from types import SimpleNamespace
 
         return SimpleNamespace(u=u0, converged=True, iterations=0, message="", time_assembly=0.0, time_solve=0.0)

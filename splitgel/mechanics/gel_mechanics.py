@@ -322,8 +322,9 @@ class GelMechanics:
     def forget_factorizations(self):
         """Drop the kept tangent factorisation or AMG hierarchy (the next solve starts afresh).
 
-        The transient driver calls this at every step so that a step depends on its
-        start state alone (a resumed run repeats the original bit for bit).
+        The transient runner calls this after every checkpoint, so that the steps after
+        it depend on the checkpointed state alone (a resumed run repeats the original
+        bit for bit).
         """
         if self._factors is not None:
             self._factors.clear()
@@ -335,7 +336,8 @@ class GelMechanics:
         """Switch modified Newton on (kept SuperLU factorisation; ``"superlu"`` only).
 
         Returns whether it is on.  Full Newton (off) is the default for single solves;
-        the transient driver switches it on, where consecutive solves differ little.
+        the transient driver switches it on, where consecutive solves differ little.  The
+        factorisation is kept until a step contracts poorly or :meth:`forget_factorizations`.
         """
         if on and self.solver_name == "superlu":
             if self._factors is None:
@@ -360,7 +362,7 @@ class GelMechanics:
         u[self.dirichlet_dofs] = self.dirichlet_values
         return u
 
-    def solve(self, mu=0.0, T=None, u0=None, maxiter=None) -> NewtonResult:
+    def solve(self, mu=0.0, T=None, u0=None, maxiter=None, looseness=1.0) -> NewtonResult:
         """Newton solve of the equilibrium at (mu, T).
 
         Parameters
@@ -370,6 +372,9 @@ class GelMechanics:
         u0 : ndarray, optional
             Starting guess (default: the mesh state).
         maxiter : int, optional
+        looseness : float
+            Stop at ``looseness`` times the tolerances (>= 1): an inexact solve, for an
+            outer iteration that only needs the equilibrium to its own current accuracy.
 
         Returns
         -------
@@ -391,8 +396,8 @@ class GelMechanics:
         before = dict(stats) if stats is not None else None
         with np.errstate(invalid="ignore", divide="ignore"):
             res = newton(lambda v: self.residual(v, mu, T), tangent,
-                         self.solve_linear, u, self.free, self.rtol * self.force_scale,
-                         self.du_tol, maxiter or self.maxiter, cache=self._factors)
+                         self.solve_linear, u, self.free, looseness * self.rtol * self.force_scale,
+                         looseness * self.du_tol, maxiter or self.maxiter, cache=self._factors)
         if not res.converged and self._factors is not None:
             self._factors.clear()
         self._count(res, stats, before)

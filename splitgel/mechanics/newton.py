@@ -66,10 +66,10 @@ class FactorCache:
     and the stopping test are those of full Newton, only the work changes.
     """
 
-    def __init__(self, factorize, rate=0.25, tight=1e-2):
-        #: modified steps converge linearly, so their last increment overstates the accuracy
-        #: that full Newton's quadratic last step gives: they stop at ``tight`` x the tolerances
-        self.factorize, self.rate, self.tight = factorize, float(rate), float(tight)
+    def __init__(self, factorize, rate=0.1):
+        # 0.1 rather than 0.25: on the 8^3 Q2 cube, 16 % fewer back-substitutions for one
+        # factorisation more every ten steps (a back-substitution costs ~1/50 of a factorisation)
+        self.factorize, self.rate = factorize, float(rate)
         self.lu = None
 
     def clear(self):
@@ -139,7 +139,7 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
                 rt, bad = residual(trial)
                 res.time_assembly += time.perf_counter() - t2
                 rtn = float(np.linalg.norm(rt[free])) if bad is None else np.inf
-                if bad is None and np.isfinite(rtn) and (rtn <= cache.rate * rn or rtn <= cache.tight * r_tol):
+                if bad is None and np.isfinite(rtn) and (rtn <= cache.rate * rn or rtn <= r_tol):
                     it += 1
                     res.iterations = it
                     u, r, rn = trial, rt, rtn
@@ -147,7 +147,12 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
                     res.u = u
                     res.residual_norms.append(rn)
                     res.increment_norms.append(dn)
-                    if rn <= cache.tight * r_tol and dn <= cache.tight * du_tol:
+                    # modified steps converge linearly at the observed rate rho, so what is
+                    # left of the error is about rho / (1 - rho) of the last increment
+                    # (a step accepted for being below r_tol without contracting: full Newton's test)
+                    rho = rn / res.residual_norms[-2] if res.residual_norms[-2] > 0 else 0.0
+                    left = dn * rho / (1.0 - rho) if rho < 0.5 else dn
+                    if rn <= r_tol and left <= du_tol:
                         res.converged = True
                         res.message = f"converged in {it} iterations ({res.factorizations} factorisations)"
                         return res

@@ -49,8 +49,9 @@ class FieldTransfer:
             return v  # nothing to reconstruct
         return self.recon.values(v, v_b)
 
-    def solve(self, mu, T, u0):
-        return self.mech.solve(self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath), u0)
+    def solve(self, mu, T, u0, looseness=1.0):
+        return self.mech.solve(self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath), u0,
+                               looseness=looseness)
 
     def cell_fields(self, u, mu, T):
         return self.mech.cell_fields(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))

@@ -83,6 +83,10 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "tol": (1e-8, "coupled residual tolerance of the fixed-stress iterations"),
         "fs_anderson": (3, "Anderson acceleration depth of the fixed-stress loop on mu (0: plain loop); "
                            "the same fixed point, about half the iterations"),
+        "fs_forcing": (0.1, "inexact mechanics inside the fixed-stress loop: each mechanics solve stops at "
+                            "fs_forcing x (mass residual / tol) times its tolerance (never looser than "
+                            "needed); the accepted state is always solved to the full tolerance. 0: every "
+                            "solve to the full tolerance"),
         "fs_beta": (1.0, "fixed-stress stabiliser = fs_beta x dJ/dmu at fixed (Ibar, sigma_m); any positive "
                          "value has the same fixed point"),
         "max_steps": (100000, "accepted steps at most (0: no limit); a run that creeps at tiny steps stops "
@@ -97,8 +101,9 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "newton_rtol": (1e-12, "Newton residual tolerance relative to a unit stress; keep it well below "
                                "time.tol times the drained stiffness, or small mu changes get no response"),
         "newton_maxit": (30, "Newton iterations at most"),
-        "reuse_factorization": (True, "transient runs: modified Newton reusing the mechanics factorisation "
-                                      "within a step (refactorised when a step contracts poorly)"),
+        "reuse_factorization": (True, "transient runs: modified Newton keeping the mechanics factorisation "
+                                      "across solves and steps (refactorised when a step contracts poorly, "
+                                      "and after every checkpoint so that a resumed run repeats exactly)"),
         "transport": ("pcg", 'transport solver: "lu" (a fresh SuperLU each solve) or "pcg"/"gmres" (Krylov: '
                              'GMRES preconditioned by a kept LU on the fast path, whose matrix is nonsymmetric)'),
         "transport_tol": (1e-10, "FiPy solver tolerance"),
