@@ -172,8 +172,10 @@ def test_simulate_with_out_writes_the_run_and_break_then_resume_by_cli(heat_runs
     assert main(["run", "--out", str(out), "--resume", "--quiet"]) == 0
     resumed = splitgel.Run(out)
     assert resumed.status == "ok"
+    # the caller's break checkpoints between the periodic checkpoints, where the uninterrupted
+    # run still had kept factorisations: the same answer to the Newton tolerance, not bit for bit
     assert resumed.summary["probes"]["D"]["stretch"] == pytest.approx(api.summary["probes"]["D"]["stretch"],
-                                                                      rel=1e-12)
+                                                                      rel=1e-10)
     assert len(resumed.history) == len(api.history)
     # and resume=True through the API refuses a changed scene
     with pytest.raises(splitgel.InputError, match="material.Nv"):

@@ -34,6 +34,13 @@ from splitgel.coupling.ports import FrozenMechanics
 from splitgel.errors import NumericalFailure
 from splitgel.material import Gel, law
 
+
+def _control(**kw):
+    """StepControl with the settings these tests were written for: fixed steps of implicit Euler
+    unless they ask otherwise (the library defaults are the scene defaults: BDF2 with error control)."""
+    base = {"scheme": "euler", "rtol": 0.0, "max_change": 0.05, "stop_tol": 0.0, "max_steps": 0}
+    return StepControl(**{**base, **kw})
+
 GEL = Gel(Nv=0.01)
 T_HOT, T_COLD = 303.0, 283.0
 STRETCH_303, STRETCH_283 = 2.200703, 3.067311          # docs/model.md section 5, checked values
@@ -183,7 +190,7 @@ def cooled_gel(n=6, control=None, mech=None, solvent=None):
     """Method 1 on the toys: the 303 K gel at 283 K, bath mu = 0."""
     mech = mech or ToyMechanics(n)
     solvent = solvent or ToySolvent(n, mu_bath=0.0)
-    drv = OperatorSplit(mech, GEL, J0, solvent=solvent, control=control or StepControl(),
+    drv = OperatorSplit(mech, GEL, J0, solvent=solvent, control=control or _control(),
                         mu_bath=0.0, T_bath=T_COLD, mu_init=MU_INIT, T_init=T_COLD)
     st = drv.initial_state(np.full(n, J0), np.full(n, MU_INIT), np.full(n, T_COLD))
     return drv, st
@@ -225,7 +232,7 @@ def monolithic_step(mu_n, J_n, dt, n, T=T_COLD, mu_bath=0.0):
 def test_converged_fixed_stress_step_is_the_monolithic_step(dt, anderson, beta):
     """Acceleration (Anderson depth, stabiliser scale) changes the path, not the fixed point."""
     n = 5
-    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=200, tol=1e-13, fs_anderson=anderson,
+    ctl = _control(t_end=dt, dt0=dt, dt_max=dt, iterations=200, tol=1e-13, fs_anderson=anderson,
                       fs_beta=beta)
     drv, st0 = cooled_gel(n, ctl)
     steps = list(drv.run(st0))
@@ -243,7 +250,7 @@ def test_converged_fixed_stress_step_is_the_monolithic_step(dt, anderson, beta):
 def test_one_fixed_stress_iteration_is_not_the_monolithic_step():
     """The comparison above can fail: a one-pass step is visibly off the monolithic one."""
     n, dt = 5, 2.0
-    drv, st0 = cooled_gel(n, StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=1))
+    drv, st0 = cooled_gel(n, _control(t_end=dt, dt0=dt, dt_max=dt, iterations=1))
     new = last(drv.run(st0))[1]
     mu_ref, _ = monolithic_step(st0.mu, st0.fields["J"], dt, n)
     assert np.max(np.abs(new.mu - mu_ref)) > 1e-6 * abs(MU_INIT)
@@ -253,7 +260,7 @@ def test_one_fixed_stress_iteration_is_not_the_monolithic_step():
 
 def test_run_to_bath_equilibrium_conserves_solvent():
     n = 8
-    ctl = StepControl(t_end=1e5, dt0=1e-4, dt_max=50.0, growth=1.5, iterations=100, tol=1e-12,
+    ctl = _control(t_end=1e5, dt0=1e-4, dt_max=50.0, growth=1.5, iterations=100, tol=1e-12,
                       stop_tol=1e-6)
     drv, st0 = cooled_gel(n, ctl)
     c0 = st0.content
@@ -288,7 +295,7 @@ def test_run_to_bath_equilibrium_conserves_solvent():
 # --- (4) one-pass staggering is first order in dt ----------------------------------------
 
 def _fixed_dt_run(dt, iterations, n=5, t_end=4.0):
-    ctl = StepControl(t_end=t_end, dt0=dt, dt_max=dt, growth=1.0, iterations=iterations, tol=1e-13)
+    ctl = _control(t_end=t_end, dt0=dt, dt_max=dt, growth=1.0, iterations=iterations, tol=1e-13)
     drv, st0 = cooled_gel(n, ctl)
     st = last(drv.run(st0))[1]
     assert st.t == pytest.approx(t_end, rel=1e-12) and st.totals["cutbacks"] == 0
@@ -339,7 +346,7 @@ class FlakyMechanics(ToyMechanics):
 
 def test_mechanics_failures_force_cutbacks_and_the_run_completes():
     n = 5
-    ctl = StepControl(t_end=20.0, dt0=1.0, dt_max=5.0, iterations=100, tol=1e-12)
+    ctl = _control(t_end=20.0, dt0=1.0, dt_max=5.0, iterations=100, tol=1e-12)
     mech = FlakyMechanics(n, max_dmu=2e-3)
     drv, st0 = cooled_gel(n, ctl, mech=mech)
     final = last(drv.run(st0))[1]
@@ -367,7 +374,7 @@ class DeadMechanics(ToyMechanics):
 
 def test_mechanics_that_always_fails_raises_numerical_failure():
     n = 5
-    ctl = StepControl(t_end=1.0, dt0=1e-3, dt_min=1e-6)
+    ctl = _control(t_end=1.0, dt0=1e-3, dt_min=1e-6)
     drv, st0 = cooled_gel(n, ctl, mech=DeadMechanics(n))
     with pytest.raises(NumericalFailure) as exc:
         last(drv.run(st0))
@@ -414,7 +421,7 @@ class PoisonedMechanics(ToyMechanics):
 def test_bad_fields_are_retried_then_reported(value, quantity):
     n = 5
     # transient: two bad solves, then the step is retried at dt/4 and goes through
-    ctl = StepControl(t_end=0.5, dt0=0.1, dt_max=0.1, iterations=50, tol=1e-12)
+    ctl = _control(t_end=0.5, dt0=0.1, dt_max=0.1, iterations=50, tol=1e-12)
     drv, st0 = cooled_gel(n, ctl, mech=PoisonedMechanics(n, bad_calls=2, value=value))
     states = [s for _, s in drv.run(st0)]
     final = states[-1]
@@ -423,7 +430,7 @@ def test_bad_fields_are_retried_then_reported(value, quantity):
     assert states[1].stats["dt"] == pytest.approx(0.025)
     assert np.all(np.isfinite(final.fields["J"])) and np.all(final.fields["J"] > 1)
     # permanent: a NumericalFailure naming the cell and the quantity
-    ctl = StepControl(t_end=0.5, dt0=0.1, dt_min=1e-3)
+    ctl = _control(t_end=0.5, dt0=0.1, dt_min=1e-3)
     drv, st0 = cooled_gel(n, ctl, mech=PoisonedMechanics(n, bad_calls=10**6, value=value))
     with pytest.raises(NumericalFailure) as exc:
         last(drv.run(st0))
@@ -441,7 +448,7 @@ def test_non_finite_mu_from_the_solvent_is_rejected():
             return mu, info
 
     n = 6
-    drv, st0 = cooled_gel(n, StepControl(t_end=1.0, dt0=0.1, dt_min=1e-2), solvent=NanSolvent(n))
+    drv, st0 = cooled_gel(n, _control(t_end=1.0, dt0=0.1, dt_min=1e-2), solvent=NanSolvent(n))
     with pytest.raises(NumericalFailure) as exc:
         last(drv.run(st0))
     assert "non-finite mu" in str(exc.value) and exc.value.where["cell"] == 4
@@ -453,7 +460,7 @@ def test_heat_only_with_frozen_mechanics_reaches_the_bath():
     n, alpha, stop = 20, 1.0, 1e-3
     heat = ToyHeat(n, T_bath=T_COLD, alpha=alpha)
     mech = FrozenMechanics(n, 1, J0, 3.0)
-    ctl = StepControl(t_end=100.0, dt0=1e-4, dt_max=0.01, growth=1.5, stop_tol=stop)
+    ctl = _control(t_end=100.0, dt0=1e-4, dt_max=0.01, growth=1.5, stop_tol=stop)
     drv = OperatorSplit(mech, GEL, J0, heat=heat, control=ctl, mu_bath=0.0, T_bath=T_COLD,
                         mu_init=0.0, T_init=T_HOT)
     st0 = drv.initial_state(np.zeros(1), np.zeros(n), np.full(n, T_HOT))
@@ -478,7 +485,7 @@ def test_heat_driven_mechanics_follows_local_temperature():
     """Method 2 (mu = 0) with the toy mechanics: J follows T cell by cell, to the bath's J."""
     n = 10
     heat = ToyHeat(n, T_bath=T_COLD, alpha=1.0, J_power=-0.5)   # coefficients depend on J
-    ctl = StepControl(t_end=100.0, dt0=1e-4, dt_max=0.02, iterations=50, tol=1e-11, stop_tol=1e-5)
+    ctl = _control(t_end=100.0, dt0=1e-4, dt_max=0.02, iterations=50, tol=1e-11, stop_tol=1e-5)
     drv = OperatorSplit(ToyMechanics(n), GEL, J0, heat=heat, control=ctl, mu_bath=0.0, T_bath=T_COLD,
                         mu_init=0.0, T_init=T_HOT)
     st0 = drv.initial_state(np.full(n, J0), np.zeros(n), np.full(n, T_HOT))
@@ -512,7 +519,7 @@ def both_at_once(n, ctl, T_start, T_end, mech=None):
 
 def test_heat_and_solvent_together_reach_the_bath_and_conserve_solvent():
     n = 6
-    ctl = StepControl(t_end=3000.0, dt0=1e-4, dt_max=50.0, iterations=100, tol=1e-12)
+    ctl = _control(t_end=3000.0, dt0=1e-4, dt_max=50.0, iterations=100, tol=1e-12)
     drv, st0, Jstart = both_at_once(n, ctl, T_HOT, T_COLD)
     assert Jstart ** (1 / 3) == pytest.approx(STRETCH_303, abs=1e-6)
     states = [s for _, s in drv.run(st0)]
@@ -534,7 +541,7 @@ def test_heat_and_solvent_together_reach_the_bath_and_conserve_solvent():
 
 def test_stop_tol_works_when_only_the_bath_temperature_jumps():
     n = 6
-    ctl = StepControl(t_end=1e5, dt0=1e-4, dt_max=50.0, iterations=100, tol=1e-12, stop_tol=1e-4)
+    ctl = _control(t_end=1e5, dt0=1e-4, dt_max=50.0, iterations=100, tol=1e-12, stop_tol=1e-4)
     drv, st0, _ = both_at_once(n, ctl, T_HOT, T_COLD)
     final = last(drv.run(st0))[1]
     assert final.t < ctl.t_end
@@ -547,7 +554,7 @@ def test_stop_tol_works_when_only_the_bath_temperature_jumps():
     "the ledger is off by ~1.5e-8 at tol = 1e-12 on the first step"))
 def test_mass_ledger_without_solver_inflow():
     n, dt = 8, 1e-4
-    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-12, fs_anderson=0)
+    ctl = _control(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-12, fs_anderson=0)
     drv, st0 = cooled_gel(n, ctl, solvent=ToySolvent(n, report_inflow=False))
     new = last(drv.run(st0))[1]
     assert new.mass_error < 1e-9
@@ -557,7 +564,7 @@ def test_mass_ledger_without_solver_inflow_anderson():
     """The Anderson loop accepts the state the last transport solve started from, so the
     fallback inflow (of that state's fields) is the solve's own boundary term."""
     n, dt = 8, 1e-4
-    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-12, fs_anderson=3)
+    ctl = _control(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-12, fs_anderson=3)
     drv, st0 = cooled_gel(n, ctl, solvent=ToySolvent(n, report_inflow=False))
     new = last(drv.run(st0))[1]
     assert new.mass_error < 1e-9
@@ -566,7 +573,7 @@ def test_mass_ledger_without_solver_inflow_anderson():
 def _one_heating_step_residual(dt):
     """One-pass step with heat and solvent while the gel is heated 290 K -> 295 K."""
     n = 4
-    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=1)
+    ctl = _control(t_end=dt, dt0=dt, dt_max=dt, iterations=1)
     drv, st0, Jstart = both_at_once(n, ctl, 290.0, 295.0)
     new = last(drv.run(st0))[1]
     f0, f1 = st0.fields, new.fields
@@ -604,7 +611,7 @@ class ReversedThermalMechanics(ToyMechanics):
 def test_false_convergence_with_heat_loses_solvent():
     n = 4
     dt = 1e-3
-    ctl = StepControl(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-9)
+    ctl = _control(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-9)
     mech = ReversedThermalMechanics(n, J0=free_J(np.zeros(1), 290.0, 10.0)[0][0], T_ref=290.0)
     drv, st0, _ = both_at_once(n, ctl, 290.0, 290.0 - 1e-4, mech=mech)
     new = last(drv.run(st0))[1]

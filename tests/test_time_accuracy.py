@@ -16,6 +16,13 @@ from splitgel.coupling.ports import FrozenMechanics
 from splitgel.coupling.timestep import Controller, coefficients, error_norm, lte_factor, predict
 from test_coupling_driver import GEL, J0, T_COLD, T_HOT, ToyHeat, cooled_gel
 
+
+def _control(**kw):
+    """StepControl with the settings these tests were written for: fixed steps of implicit Euler
+    unless they ask otherwise (the library defaults are the scene defaults: BDF2 with error control)."""
+    base = {"scheme": "euler", "rtol": 0.0, "max_change": 0.05, "stop_tol": 0.0, "max_steps": 0}
+    return StepControl(**{**base, **kw})
+
 # --- the formulas ------------------------------------------------------------------------
 
 def test_bdf2_coefficients_and_error_constant_at_constant_steps():
@@ -65,7 +72,7 @@ def test_controller_limits():
 def _heat_run(scheme, dt, t_end, n=10):
     heat = ToyHeat(n, T_bath=T_COLD, alpha=1.0)
     mech = FrozenMechanics(n, 1, J0, 3.0)
-    ctl = StepControl(t_end=t_end, dt0=dt, dt_max=dt, dt_min=1e-14, growth=1.0, scheme=scheme, max_change=1e9)
+    ctl = _control(t_end=t_end, dt0=dt, dt_max=dt, dt_min=1e-14, growth=1.0, scheme=scheme, max_change=1e9)
     drv = OperatorSplit(mech, GEL, J0, heat=heat, control=ctl, T_bath=T_COLD, T_init=T_HOT)
     st = drv.initial_state(np.zeros(1), np.zeros(n), np.full(n, T_HOT))
     for _, item in drv.run(st):
@@ -96,7 +103,7 @@ def test_observed_order_on_the_heat_equation(scheme, order):
 
 
 def _solvent_run(scheme, dt, t_end, rtol=0.0, n=6):
-    ctl = StepControl(t_end=t_end, dt0=dt, dt_max=dt if rtol == 0 else 1.0, growth=1.0 if rtol == 0 else 1.5,
+    ctl = _control(t_end=t_end, dt0=dt, dt_max=dt if rtol == 0 else 1.0, growth=1.0 if rtol == 0 else 1.5,
                       iterations=100, tol=1e-12, scheme=scheme, rtol=rtol, max_change=1e9 if rtol == 0 else 0.25)
     drv, st = cooled_gel(n, ctl)
     states = [s for _, s in drv.run(st)]
@@ -141,7 +148,7 @@ def test_bdf2_does_not_ring_where_euler_does_not():
 
 
 def test_checkpointed_state_continues_bit_identically():
-    ctl = StepControl(t_end=0.5, dt0=1e-4, dt_max=1.0, iterations=100, tol=1e-12, scheme="bdf2", rtol=1e-4)
+    ctl = _control(t_end=0.5, dt0=1e-4, dt_max=1.0, iterations=100, tol=1e-12, scheme="bdf2", rtol=1e-4)
     drv, st = cooled_gel(6, ctl)
     states = [s for _, s in drv.run(st)]
     k = len(states) // 2
@@ -189,7 +196,7 @@ def test_a_step_whose_temperature_leaves_bath_and_initial_is_rejected():
     heat = Undershoot(n, T_bath=T_COLD, alpha=1.0)
     mech = FrozenMechanics(n, 1, J0, 3.0)
     # no error control (rtol = 0): only the bounds test can catch the undershoot
-    ctl = StepControl(t_end=0.01, dt0=1e-4, dt_max=1.0, scheme="bdf2", rtol=0.0, max_change=10.0)
+    ctl = _control(t_end=0.01, dt0=1e-4, dt_max=1.0, scheme="bdf2", rtol=0.0, max_change=10.0)
     drv = OperatorSplit(mech, GEL, J0, heat=heat, control=ctl, T_bath=T_COLD, T_init=T_HOT, T_scale=T_HOT - T_COLD)
     states = [s for _, s in drv.run(drv.initial_state(np.zeros(1), np.zeros(n), np.full(n, T_HOT)))]
     assert states[-1].totals["rejected"] >= 1

@@ -29,13 +29,14 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from ..errors import NumericalFailure
 from ..material import law
 from ..material.params import Gel
+from ..scene.defaults import DEFAULTS
 from .timestep import (
     AUTO_ATOL,
     MAX_RATIO,
@@ -51,43 +52,53 @@ from .timestep import (
 log = logging.getLogger(__name__)
 
 
+def _scene_default(section, key):
+    return DEFAULTS[section][key][0]
+
+
 @dataclass(frozen=True)
 class StepControl:
-    """Time-step and iteration settings (times in tbar)."""
+    """Time-step and iteration settings (times in tbar).
 
-    t_end: float = 1.0
-    dt0: float = 1e-6
-    dt_min: float = 1e-12
-    dt_max: float = 0.05
-    growth: float = 1.5
-    iterations: int = 30
-    tol: float = 1e-8
-    stop_tol: float = 0.0
-    #: largest change of a transport field in one step, as a fraction of its initial jump;
-    #: the next step shrinks (or grows less) to keep it (DELTMX of ABAQUS' transient steps)
-    max_change: float = 0.05
-    #: fixed-stress stabiliser ``fs_beta * dJ/dmu|(Ibar, sigma_m)``; any positive value has
-    #: the same fixed point (and the same mass residual criterion), only the rate changes
-    fs_beta: float = 1.0
-    #: Anderson acceleration depth of the fixed-stress iteration on mu (0 = plain iteration)
-    fs_anderson: int = 3
-    #: inexact mechanics in the fixed-stress loop: a solve stops at ``fs_forcing x (mass
-    #: residual / tol)`` times the mechanics' tolerance (at least 1x); the accepted state is
-    #: always an exact solve (0: every solve exact)
-    fs_forcing: float = 0.0
-    #: modified Newton in the mechanics (keep its tangent factorisation between solves and
-    #: steps, until it contracts poorly or :meth:`OperatorSplit.forget_factorizations`)
-    reuse_factorization: bool = True
-    #: accepted steps at most (0: no limit): a run creeping at tiny steps stops with a diagnosis
-    max_steps: int = 0
-    #: "bdf2" (variable-step, second order, L-stable) or "euler" (implicit Euler)
-    scheme: str = "euler"
-    #: local error tolerance relative to each cell's distance from the bath value (0: no
-    #: error control, steps sized by ``max_change`` alone as in the first releases)
-    rtol: float = 0.0
-    #: absolute error floors: mu in kT, T in K (0: AUTO_ATOL x rtol x the field's jump)
-    atol: float = 0.0
-    atol_T: float = 0.0
+    Every field is a scene key of the ``[time]`` table (``t_end`` is ``time.end``;
+    ``reuse_factorization`` is ``solver.reuse_factorization``), with that key's
+    default and meaning (:data:`splitgel.scene.defaults.DEFAULTS`): there is one table
+    of defaults.  ``max_change`` is ABAQUS' DELTMX; ``fs_beta`` scales the fixed-stress
+    stabiliser ``dJ/dmu|(Ibar, sigma_m)`` (any positive value has the same fixed point);
+    ``fs_anderson`` is the Anderson depth of the fixed-stress loop (0: plain iteration);
+    ``fs_forcing`` makes its mechanics solves inexact until the balance is met (0: exact).
+    """
+
+    t_end: float = _scene_default("time", "end")
+    dt0: float = _scene_default("time", "dt0")
+    dt_min: float = _scene_default("time", "dt_min")
+    dt_max: float = _scene_default("time", "dt_max")
+    growth: float = _scene_default("time", "growth")
+    iterations: int = _scene_default("time", "iterations")
+    tol: float = _scene_default("time", "tol")
+    stop_tol: float = _scene_default("time", "stop_tol")
+    max_change: float = _scene_default("time", "max_change")
+    fs_beta: float = _scene_default("time", "fs_beta")
+    fs_anderson: int = _scene_default("time", "fs_anderson")
+    fs_forcing: float = _scene_default("time", "fs_forcing")
+    reuse_factorization: bool = _scene_default("solver", "reuse_factorization")
+    max_steps: int = _scene_default("time", "max_steps")
+    scheme: str = _scene_default("time", "scheme")
+    rtol: float = _scene_default("time", "rtol")
+    atol: float = _scene_default("time", "atol")
+    atol_T: float = _scene_default("time", "atol_T")
+    #: drop kept factorisations before every step that starts at a multiple of this (0: never);
+    #: a runner sets its checkpoint interval, so that a resumed run repeats the original exactly
+    refresh_every: int = 0
+
+    @classmethod
+    def from_scene(cls, scene: dict) -> StepControl:
+        """The settings of a resolved scene: its ``[time]`` table, ``solver.reuse_factorization``,
+        and ``output.checkpoint_every`` as ``refresh_every``."""
+        t = scene["time"]
+        names = {f.name for f in fields(cls)} - {"t_end", "reuse_factorization", "refresh_every"}
+        return cls(t_end=t["end"], reuse_factorization=scene["solver"]["reuse_factorization"],
+                   refresh_every=scene["output"]["checkpoint_every"], **{k: t[k] for k in names})
 
 
 @dataclass
@@ -286,6 +297,9 @@ class OperatorSplit:
                         {"t": state.t, "dt": dt, "quantity": "T" if reason else "local error"}) from None
             except StepFailed as fail:
                 state.totals["cutbacks"] += 1
+                # the retry starts afresh: a kept factorisation of a state before the trouble can
+                # "converge" steps that a current tangent refuses, and the run would creep at dt_min
+                self.forget_factorizations()
                 log.debug("step at t=%.6g dt=%.3g failed: %s; halving", state.t, dt, fail)
                 dt *= 0.5
                 if dt < c.dt_min:
@@ -411,8 +425,9 @@ class OperatorSplit:
     def forget_factorizations(self):
         """Drop every kept factorisation and preconditioner (mechanics and transport).
 
-        Kept ones make a step depend on the steps before it; a runner calls this after
-        each checkpoint, so that a run resumed from it repeats the original bit for bit.
+        Kept ones make a step depend on the steps before it; :meth:`step` calls this at
+        every ``control.refresh_every``-th state (the runner's checkpoints), so that a run
+        resumed from a checkpoint repeats the original bit for bit.
         """
         for port in (self.mech, self.solvent, self.heat):
             forget = getattr(port, "forget_factorizations", None)
@@ -422,6 +437,10 @@ class OperatorSplit:
     # -- one step ------------------------------------------------------------
     def step(self, state: CoupledState, dt: float):
         """One step of size ``dt`` from ``state`` (the scheme's coefficients from its history)."""
+        every = self.control.refresh_every
+        if every and state.step % every == 0:
+            # this state may be a checkpoint: what follows it must not depend on what came before
+            self.forget_factorizations()
         coef = self._coefficients(state, dt)
         prev = state.past[0] if coef.bdf2 else None
         totals = dict(state.totals)

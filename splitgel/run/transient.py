@@ -30,16 +30,6 @@ from .static import build_mechanics
 log = logging.getLogger(__name__)
 
 
-def _control(scene) -> StepControl:
-    t = scene["time"]
-    return StepControl(t_end=t["end"], dt0=t["dt0"], dt_min=t["dt_min"], dt_max=t["dt_max"],
-                       growth=t["growth"], max_change=t["max_change"], iterations=t["iterations"],
-                       tol=t["tol"], stop_tol=t["stop_tol"], max_steps=t["max_steps"],
-                       fs_anderson=t["fs_anderson"], fs_beta=t["fs_beta"], fs_forcing=t["fs_forcing"], scheme=t["scheme"], rtol=t["rtol"],
-                       atol=t["atol"], atol_T=t["atol_T"],
-                       reuse_factorization=scene["solver"]["reuse_factorization"])
-
-
 class TransientRun:
     """Everything a transient scene builds, and the initial fields."""
 
@@ -91,7 +81,7 @@ class TransientRun:
                                                   axisymmetric=axisym, solver=sv["transport"],
                                                   tol=sv["transport_tol"], nonorthogonal=sv["nonorthogonal"]))
         self.split = OperatorSplit(self.mech, gel, J0, solvent=self.solvent, heat=self.heat,
-                                   control=_control(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
+                                   control=StepControl.from_scene(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
                                    T_init=T_gel if self.has_heat else T1,
                                    mu_scale=max(abs(mu_bath - mu_gel),
                                                 abs(mu_bath - bath_jump_mu(F0, T1, gel, free_axis(scene)))),
@@ -160,8 +150,6 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
         box["last"] = s
         if outcfg["checkpoint_every"] and s.step % outcfg["checkpoint_every"] == 0:
             checkpoint(s)
-            # a resumed run starts from this state with nothing kept: so must this one
-            tr.split.forget_factorizations()
         progress.update(f"tbar = {s.t:.4g} / {scene['time']['end']:g}  dt = {s.stats.get('dt', 0):.3g}  "
                         f"fs {s.stats.get('fs_iterations', 0)}  newton {s.stats.get('newton_iterations', 0)}")
         yield s
