@@ -30,7 +30,7 @@ import scipy.sparse.linalg as spla
 from scipy.optimize import fsolve
 
 from splitgel.coupling.driver import OperatorSplit, StepControl
-from splitgel.coupling.ports import FrozenMechanics
+from splitgel.coupling.ports import Equilibrium, FrozenMechanics
 from splitgel.errors import NumericalFailure
 from splitgel.material import Gel, law
 
@@ -74,6 +74,8 @@ def free_J(mu, T, J_start, gel=GEL, tol=1e-13, maxit=60):
 class ToyMechanics:
     """Exact local free swelling per cell. ``u`` is J per cell."""
 
+    frozen = False
+
     def __init__(self, n, J0=J0, gel=GEL):
         self.n, self.J0, self.gel, self.dim = n, J0, gel, 1
         self.calls = 0
@@ -81,8 +83,10 @@ class ToyMechanics:
     def solve(self, mu, T, u0, looseness=1.0):
         self.calls += 1
         J, ok, its = free_J(mu, T, u0, self.gel)
-        return SimpleNamespace(u=J, converged=ok, iterations=its, message="" if ok else "toy Newton stalled",
-                               t_assembly=0.0, t_solve=0.0)
+        return Equilibrium(u=J, converged=ok, iterations=its, message="" if ok else "toy Newton stalled")
+
+    def forget_factorizations(self):
+        pass
 
     def cell_fields(self, u, mu, T):
         J = np.asarray(u, float)
@@ -97,6 +101,9 @@ def mobility(J, Jp, Cinv_p):
 
 class ToySolvent:
     """1-D finite volumes on [0, 1]: no flux at x = 0, mu = mu_bath at x = 1."""
+
+    def forget_factorizations(self):
+        pass
 
     def __init__(self, n, mu_bath=0.0, J0=J0, report_inflow=True):
         self.n, self.mu_bath, self.J0, self.report_inflow = n, mu_bath, J0, report_inflow
@@ -151,6 +158,9 @@ class ToyHeat:
 
     ``alpha`` is the diffusivity in tbar units; with ``J_power`` != 0 it is scaled by
     ``(J/J_ref)**J_power`` so that the heat solve depends on the mechanics' J."""
+
+    def forget_factorizations(self):
+        pass
 
     def __init__(self, n, T_bath, alpha=1.0, J_power=0.0, J_ref=J0):
         self.n, self.T_bath, self.alpha, self.J_power, self.J_ref = n, T_bath, alpha, J_power, J_ref
@@ -339,8 +349,7 @@ class FlakyMechanics(ToyMechanics):
         ref = free_mu(np.asarray(u0, float), T)
         if np.max(np.abs(np.asarray(mu) - ref)) > self.max_dmu:
             self.failures += 1
-            return SimpleNamespace(u=u0, converged=False, iterations=3, message="toy: step too large",
-                                   t_assembly=0.0, t_solve=0.0)
+            return Equilibrium(u=u0, converged=False, iterations=3, message="toy: step too large")
         return super().solve(mu, T, u0)
 
 
@@ -368,8 +377,8 @@ class DeadMechanics(ToyMechanics):
             self.initial = False
             return super().solve(mu, T, u0)
         self.calls += 1
-        return SimpleNamespace(u=u0, converged=False, iterations=50, message="toy: Newton diverged",
-                               t_assembly=0.0, t_solve=0.0, where={"cell": 3})
+        return Equilibrium(u=u0, converged=False, iterations=50, message="toy: Newton diverged",
+                           where={"cell": 3})
 
 
 def test_mechanics_that_always_fails_raises_numerical_failure():
@@ -391,7 +400,7 @@ def test_mechanics_that_always_fails_raises_numerical_failure():
 def test_initial_mechanics_failure_is_a_numerical_failure():
     class Never(ToyMechanics):
         def solve(self, mu, T, u0, looseness=1.0):
-            return SimpleNamespace(u=u0, converged=False, iterations=1, message="no initial state")
+            return Equilibrium(u=u0, converged=False, iterations=1, message="no initial state")
 
     drv = OperatorSplit(Never(3), GEL, J0, solvent=ToySolvent(3))
     with pytest.raises(NumericalFailure, match="no initial state"):
@@ -547,12 +556,11 @@ def test_stop_tol_works_when_only_the_bath_temperature_jumps():
     assert final.t < ctl.t_end
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "driver.step falls back to solvent.inflow(fields of iterate k+1) when the solve's info has "
-    "no 'inflow' (the ports protocol does not ask for one); the stopping test (local mass "
-    "residual, quadratic in mu^{k+1}-mu^k) does not bound the mobility change M^{k+1}-M^k, so "
-    "the ledger is off by ~1.5e-8 at tol = 1e-12 on the first step"))
 def test_mass_ledger_without_solver_inflow():
+    """A solver that reports no inflow has it computed from its last solution and coefficients:
+    the plain loop (Anderson depth 0) accepts the state that solve started from, so that is
+    the balance's own boundary term (this was a strict xfail while the plain loop booked the
+    inflow of the next iterate's fields: 1.5e-8 off at tol 1e-12)."""
     n, dt = 8, 1e-4
     ctl = _control(t_end=dt, dt0=dt, dt_max=dt, iterations=100, tol=1e-12, fs_anderson=0)
     drv, st0 = cooled_gel(n, ctl, solvent=ToySolvent(n, report_inflow=False))

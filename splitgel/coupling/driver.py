@@ -60,13 +60,14 @@ def _scene_default(section, key):
 class StepControl:
     """Time-step and iteration settings (times in tbar).
 
-    Every field is a scene key of the ``[time]`` table (``t_end`` is ``time.end``;
-    ``reuse_factorization`` is ``solver.reuse_factorization``), with that key's
-    default and meaning (:data:`splitgel.scene.defaults.DEFAULTS`): there is one table
-    of defaults.  ``max_change`` is ABAQUS' DELTMX; ``fs_beta`` scales the fixed-stress
-    stabiliser ``dJ/dmu|(Ibar, sigma_m)`` (any positive value has the same fixed point);
-    ``fs_anderson`` is the Anderson depth of the fixed-stress loop (0: plain iteration);
-    ``fs_forcing`` makes its mechanics solves inexact until the balance is met (0: exact).
+    Every field is a scene key of the ``[time]`` table (``t_end`` is ``time.end``),
+    with that key's default and meaning (:data:`splitgel.scene.defaults.DEFAULTS`):
+    there is one table of defaults (``solver.reuse_factorization`` is the mechanics'
+    own setting).  ``max_change`` is ABAQUS' DELTMX; ``fs_beta`` scales the
+    fixed-stress stabiliser ``dJ/dmu|(Ibar, sigma_m)`` (any positive value has the same
+    fixed point); ``fs_anderson`` is the Anderson depth of the fixed-stress loop (0:
+    plain iteration); ``fs_forcing`` makes its mechanics solves inexact until the
+    balance is met (0: exact).
     """
 
     t_end: float = _scene_default("time", "end")
@@ -81,7 +82,6 @@ class StepControl:
     fs_beta: float = _scene_default("time", "fs_beta")
     fs_anderson: int = _scene_default("time", "fs_anderson")
     fs_forcing: float = _scene_default("time", "fs_forcing")
-    reuse_factorization: bool = _scene_default("solver", "reuse_factorization")
     max_steps: int = _scene_default("time", "max_steps")
     scheme: str = _scene_default("time", "scheme")
     rtol: float = _scene_default("time", "rtol")
@@ -93,12 +93,11 @@ class StepControl:
 
     @classmethod
     def from_scene(cls, scene: dict) -> StepControl:
-        """The settings of a resolved scene: its ``[time]`` table, ``solver.reuse_factorization``,
-        and ``output.checkpoint_every`` as ``refresh_every``."""
+        """The settings of a resolved scene: its ``[time]`` table, and ``output.checkpoint_every``
+        as ``refresh_every``."""
         t = scene["time"]
-        names = {f.name for f in fields(cls)} - {"t_end", "reuse_factorization", "refresh_every"}
-        return cls(t_end=t["end"], reuse_factorization=scene["solver"]["reuse_factorization"],
-                   refresh_every=scene["output"]["checkpoint_every"], **{k: t[k] for k in names})
+        names = {f.name for f in fields(cls)} - {"t_end", "refresh_every"}
+        return cls(t_end=t["end"], refresh_every=scene["output"]["checkpoint_every"], **{k: t[k] for k in names})
 
 
 @dataclass
@@ -232,8 +231,6 @@ class OperatorSplit:
                  control: StepControl = StepControl(), mu_bath=0.0, T_bath=None, mu_init=0.0, T_init=None,
                  mu_scale=None, T_scale=None):
         self.mech, self.gel, self.J0 = mechanics, gel, J0
-        if hasattr(mechanics, "reuse_factorization"):
-            mechanics.reuse_factorization(control.reuse_factorization)
         self.solvent, self.heat, self.control = solvent, heat, control
         self.mu_bath, self.T_bath, self.mu_init, self.T_init = mu_bath, T_bath, mu_init, T_init
         # the size of the disturbance each field undergoes, for the step-size and stop criteria
@@ -430,9 +427,8 @@ class OperatorSplit:
         resumed from a checkpoint repeats the original bit for bit.
         """
         for port in (self.mech, self.solvent, self.heat):
-            forget = getattr(port, "forget_factorizations", None)
-            if forget is not None:
-                forget()
+            if port is not None:
+                port.forget_factorizations()
 
     # -- one step ------------------------------------------------------------
     def step(self, state: CoupledState, dt: float):
@@ -471,9 +467,7 @@ class OperatorSplit:
         q = 0.0
         if self.solvent is not None:
             content = self.solvent.content(fields["Jp"])
-            inflow = stats.get("inflow")
-            if inflow is None:
-                inflow = self.solvent.inflow(mu, fields["J"], fields["Jp"], fields["Cinv_p"])
+            inflow = stats["inflow"]
             # the scheme's own quadrature of the inflow: content^{n+1} - content^n =
             # dt_eff F^{n+1} + beta (content^n - content^{n-1}), the latter as booked before
             q = coef.dt_eff * inflow + coef.beta * state.q_last
@@ -504,11 +498,11 @@ class OperatorSplit:
 
     def _mechanics(self, mu, T, u0, totals, stats, state, dt, looseness=1.0):
         res = self.mech.solve(mu, T, u0, looseness=looseness)
-        totals["mechanics assembly"] += getattr(res, "time_assembly", 0.0)
-        totals["mechanics solve"] += getattr(res, "time_solve", 0.0)
+        totals["mechanics assembly"] += res.time_assembly
+        totals["mechanics solve"] += res.time_solve
         stats["newton_iterations"] += res.iterations
         if not res.converged:
-            where = dict(getattr(res, "where", {}) or {})
+            where = dict(res.where)
             if "cell" not in where and "element" not in where:
                 # no location from the solver: the cell whose mu or T moved most this step
                 # is where the equilibrium changed most
@@ -543,57 +537,23 @@ class OperatorSplit:
         return dJdT * (T_new - state.T) / (dt * self.J0)
 
     def _fixed_stress(self, state, dt, T_new, totals, stats, rates=None):
-        """Fixed-stress loop over the effective step ``dt``.
+        """Fixed-stress iterations over the effective step ``dt``, Anderson-mixed.
+
+        Iterate ``x_k`` (the mu the mechanics stands at, its fields ``f_k``); the
+        transport solve from it gives ``G(x_k)``, and ``g_k = G(x_k) - x_k``.  The next
+        ``x_{k+1}`` mixes the last ``fs_anderson`` pairs (Anderson type II, least squares
+        on the differences of ``g``); depth 0 is the plain iteration ``x_{k+1} = G(x_k)``.
+        The loop stops when the coupled mass residual of ``(x_k, f_k)`` is below ``tol``:
+        ``max |(c/J0) g_k|`` (+ the thermal rate not yet seen), which is exactly what the
+        discrete balance with the actual J' misses.  The accepted state is ``(x_k, f_k)``
+        with the inflow of that last solve, and ``f_k`` is always an exact equilibrium
+        (the mechanics solves before it may be inexact, ``fs_forcing``).
 
         ``rates`` are storage rates known before the step (BDF2's history, the carried
         ledger defect), the same in every iteration.  On return ``stats["defect"]`` is the
         signed change of J' per cell that the accepted state has and the last transport
-        solve did not account for.
-        """
-        c = self.control
-        if c.fs_anderson > 0 and c.iterations > 1:
-            return self._fixed_stress_anderson(state, dt, T_new, totals, stats, rates)
-        fields_n = state.fields
-        mu_k, u_k, fields_k = state.mu, state.u, fields_n
-        extra = self._thermal_rate(state, T_new, dt)
-        for k in range(c.iterations):
-            cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
-            spinodal = _spinodal(cap, stats)
-            # inside the spinodal the local capacity is negative; the stabiliser must stay positive
-            cap = np.where(cap > 0, cap, np.abs(cap)) * c.fs_beta
-            t0 = time.perf_counter()
-            mu_new, info = self.solvent.solve(dt, mu_k, fields_k["Jp"], fields_n["Jp"], fields_k["J"],
-                                              fields_k["Cinv_p"], cap, _plus(rates, extra if k == 0 else None))
-            totals["transport"] += time.perf_counter() - t0
-            self._check_finite({"mu": mu_new}, state, dt)
-            u_new, fields_new = self._mechanics(mu_new, T_new, u_k, totals, stats, state, dt)
-            stats["fs_iterations"] = k + 1
-            # coupled mass residual: the mechanics' actual change of J' against the change the
-            # transport solve assumed through the capacity; zero at the fixed point
-            signed = fields_new["Jp"] - fields_k["Jp"] - cap / self.J0 * (mu_new - mu_k)
-            if extra is not None and k == 0:
-                signed = signed - extra * dt
-            resid = np.abs(signed)
-            r = float(np.max(resid))
-            mu_k, u_k, fields_k = mu_new, u_new, fields_new
-            if c.iterations == 1 or r < c.tol:
-                stats["mass_residual"] = r
-                stats["defect"] = signed
-                # the boundary flux of the solve itself: exactly the discrete balance's boundary term
-                stats["inflow"] = getattr(info, "inflow", None)
-                return u_k, mu_k, fields_k
-        raise _not_converged(c, r, resid, spinodal)
-
-    def _fixed_stress_anderson(self, state, dt, T_new, totals, stats, rates=None):
-        """Fixed-stress iterations with Anderson mixing of the mu given to the mechanics.
-
-        Iterate ``x_k`` (the mu the mechanics stands at, fields ``f_k``); the transport
-        solve from it gives ``G(x_k)``; the next ``x_{k+1}`` mixes the last ``m`` pairs
-        (Anderson type II, least squares on the differences of ``g_k = G(x_k) - x_k``).
-        The loop stops when the coupled mass residual of the state ``(x_k, f_k)`` is below
-        ``tol``: ``max |(c/J0)(G(x_k) - x_k)|`` (+ the thermal rate not yet seen), which is
-        exactly what the discrete balance with the actual J' misses, as in the plain loop.
-        The accepted state is ``(x_k, f_k)`` with the inflow of that last solve.
+        solve did not account for.  ``iterations = 1`` is one-pass staggering: one
+        transport solve, one mechanics solve, the difference booked as the defect.
         """
         c = self.control
         m = int(c.fs_anderson)
@@ -606,6 +566,7 @@ class OperatorSplit:
         for k in range(c.iterations + 1):
             cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
             spinodal = _spinodal(cap, stats)
+            # inside the spinodal the local capacity is negative; the stabiliser must stay positive
             cap = np.where(cap > 0, cap, np.abs(cap)) * c.fs_beta
             t0 = time.perf_counter()
             ex = extra if k == 0 else None
@@ -614,10 +575,9 @@ class OperatorSplit:
             totals["transport"] += time.perf_counter() - t0
             self._check_finite({"mu": mu_t}, state, dt)
             g = mu_t - x
-            resid = cap / self.J0 * g
-            if ex is not None:
-                resid = resid - ex * dt
-            resid = np.abs(resid)
+            # the change of J' beyond f_k's that this solve booked (its storage term)
+            booked = cap / self.J0 * g if ex is None else cap / self.J0 * g + ex * dt
+            resid = np.abs(booked)
             r = float(np.max(resid))
             if k > 0 and r < c.tol and not exact:
                 # converged with an inexact equilibrium: solve it exactly at the same x (the
@@ -628,25 +588,18 @@ class OperatorSplit:
                 moved = fields_e["Jp"] - fields_k["Jp"]
                 stats["fs_iterations"] = k + 1
                 if r + float(np.max(np.abs(moved))) < c.tol:
-                    stats["mass_residual"] = r
-                    stats["defect"] = moved - cap / self.J0 * g
-                    stats["inflow"] = getattr(info, "inflow", None)
-                    return u_e, x, fields_e
+                    return self._accepted(stats, r, moved - booked, info, mu_t, fields_k, u_e, x, fields_e)
                 u_k, fields_k, exact = u_e, fields_e, True
                 continue
             if k > 0 and r < c.tol:
                 stats["fs_iterations"] = k
-                stats["mass_residual"] = r
-                # the state kept is (x_k, f_k); the solve assumed J'_k + (c/J0) g
-                stats["defect"] = -cap / self.J0 * g
-                stats["inflow"] = getattr(info, "inflow", None)
-                return u_k, x, fields_k
+                return self._accepted(stats, r, -booked, info, mu_t, fields_k, u_k, x, fields_k)
             if k == c.iterations:
                 break
             X.append(x)
             Gs.append(g)
             x_next = mu_t
-            if len(X) > 1:
+            if m > 0 and len(X) > 1:
                 dG = np.array([Gs[i + 1] - Gs[i] for i in range(len(Gs) - 1)][-m:]).T
                 dX = np.array([X[i + 1] - X[i] for i in range(len(X) - 1)][-m:]).T
                 gamma, *_ = np.linalg.lstsq(dG, g, rcond=None)
@@ -654,14 +607,34 @@ class OperatorSplit:
             if len(X) > m + 1:
                 X.pop(0)
                 Gs.pop(0)
-            x = x_next
             # the equilibrium is needed only about as accurately as the balance holds so far
-            # (Eisenstat-Walker-like forcing; fs_forcing 0.1 measured best, see the issue-10 notes)
-            loose = max(1.0, c.fs_forcing * r / c.tol) if c.fs_forcing > 0 else 1.0
-            u_k, fields_k = self._mechanics(x, T_new, u_k, totals, stats, state, dt, looseness=loose)
-            exact = loose == 1.0
+            # (Eisenstat-Walker-like forcing; fs_forcing 0.1 measured best, see the issue-10 notes);
+            # one-pass staggering accepts this solve, so it is exact
+            loose = max(1.0, c.fs_forcing * r / c.tol) if c.fs_forcing > 0 and c.iterations > 1 else 1.0
+            u_new, fields_new = self._mechanics(x_next, T_new, u_k, totals, stats, state, dt, looseness=loose)
             stats["fs_iterations"] = k + 1
+            if c.iterations == 1:
+                # what the mechanics changed beyond what the solve assumed is this step's defect
+                defect = fields_new["Jp"] - fields_k["Jp"] - booked
+                return self._accepted(stats, float(np.max(np.abs(defect))), defect, info, mu_t, fields_k,
+                                      u_new, x_next, fields_new)
+            x, u_k, fields_k, exact = x_next, u_new, fields_new, loose == 1.0
         raise _not_converged(c, r, resid, spinodal)
+
+    def _accepted(self, stats, r, defect, info, mu_solved, fields_solved, u, mu, fields):
+        """Book the accepted state: its residual, its ledger defect and the last solve's inflow.
+
+        The inflow is the boundary flux of the last transport solve, exactly the discrete
+        balance's boundary term; a solver that does not report it (``info.inflow is None``)
+        has it computed from that solve's solution and coefficients, which is the same.
+        """
+        stats["mass_residual"] = r
+        stats["defect"] = defect
+        inflow = info.inflow
+        if inflow is None:
+            inflow = self.solvent.inflow(mu_solved, fields_solved["J"], fields_solved["Jp"], fields_solved["Cinv_p"])
+        stats["inflow"] = inflow
+        return u, mu, fields
 
     def _heat_driven(self, state, dt, T_new, totals, stats, T_start):
         c = self.control
@@ -670,7 +643,7 @@ class OperatorSplit:
         for k in range(c.iterations):
             u, fields = self._mechanics(mu, T_new, u, totals, stats, state, dt)
             stats["fs_iterations"] = k + 1
-            if self.heat is None or c.iterations == 1 or getattr(self.mech, "frozen", False):
+            if self.heat is None or c.iterations == 1 or self.mech.frozen:
                 return u, mu, fields, T_new
             t0 = time.perf_counter()
             T_next, _ = self.heat.solve(dt, T_start, fields["J"], fields["Jp"], fields["Cinv_p"])

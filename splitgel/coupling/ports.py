@@ -1,6 +1,6 @@
 """The small interface through which the coupling drives mechanics and transport.
 
-The driver sees only these three protocols.  Mechanics (scikit-fem) and transport
+The driver sees only these protocols.  Mechanics (scikit-fem) and transport
 (FiPy) implement them in their own packages; neither knows the other.  All fields
 are numpy arrays over cells (= elements), shape ``(ncells,)`` or, for the
 pulled-back metric, ``(dim, dim, ncells)``.
@@ -8,21 +8,53 @@ pulled-back metric, ``(dim, dim, ncells)``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
 
+class MechanicsSolution(Protocol):
+    """What a mechanics solve returns (:class:`splitgel.mechanics.newton.NewtonResult` is one)."""
+
+    u: np.ndarray
+    converged: bool
+    iterations: int
+    message: str
+    #: on failure, where: ``{"element" or "cell": index, ...}`` if known, else empty
+    where: dict
+    time_assembly: float
+    time_solve: float
+
+
+@dataclass
+class Equilibrium:
+    """A plain :class:`MechanicsSolution` (for stand-ins such as :class:`FrozenMechanics`)."""
+
+    u: np.ndarray
+    converged: bool = True
+    iterations: int = 0
+    message: str = ""
+    where: dict = field(default_factory=dict)
+    time_assembly: float = 0.0
+    time_solve: float = 0.0
+
+
 class MechanicsPort(Protocol):
     """Quasi-static equilibrium at given cell fields mu and T."""
 
-    def solve(self, mu: np.ndarray, T: np.ndarray, u0: np.ndarray, looseness: float = 1.0):
-        """Return an object with ``u``, ``converged``, ``iterations``, ``message``,
-        ``time_assembly`` and ``time_solve`` (seconds); ``looseness`` >= 1 scales the
-        tolerances (an inexact solve)."""
+    #: True for a stand-in that does not move (no mechanics in the scene): nothing to iterate with
+    frozen: bool
+
+    def solve(self, mu: np.ndarray, T: np.ndarray, u0: np.ndarray, looseness: float = 1.0) -> MechanicsSolution:
+        """The equilibrium from ``u0``; ``looseness`` >= 1 scales the tolerances (an inexact
+        solve).  Never raises for numerical trouble: ``converged = False`` says it."""
 
     def cell_fields(self, u: np.ndarray, mu: np.ndarray, T: np.ndarray) -> dict:
         """``J, Jp, Ibar, sigma_m`` (ncells,) and ``Cinv_p`` (dim, dim, ncells)."""
+
+    def forget_factorizations(self) -> None:
+        """Drop whatever is kept between solves (the next solve depends on its arguments alone)."""
 
 
 class SolventPort(Protocol):
@@ -54,10 +86,11 @@ class FrozenMechanics:
     def __init__(self, ncells: int, dim: int, J0: float, Ibar0: float):
         self.ncells, self.dim, self.J0, self.Ibar0 = ncells, dim, J0, Ibar0
 
-    def solve(self, mu, T, u0, looseness=1.0):
-        from types import SimpleNamespace
+    def solve(self, mu, T, u0, looseness=1.0) -> Equilibrium:
+        return Equilibrium(u=u0)
 
-        return SimpleNamespace(u=u0, converged=True, iterations=0, message="", time_assembly=0.0, time_solve=0.0)
+    def forget_factorizations(self) -> None:
+        pass
 
     def cell_fields(self, u, mu, T):
         n = self.ncells

@@ -91,6 +91,9 @@ class GelMechanics:
         counts of that solve on its :class:`NewtonResult`.
     """
 
+    #: the coupling's MechanicsPort flag: this mechanics moves
+    frozen = False
+
     def __init__(self, mesh, gel: Gel, F0=1.0, kind="3d", order=1, bcs=None, T_ref=None,
                  solver="superlu", intorder=None, rtol=1e-10, du_tol=1e-8, maxiter=30,
                  reuse_factorization=False):

@@ -16,13 +16,14 @@ from .setup import build_mesh, initial_stretches, mechanics_bcs, probe_points
 log = logging.getLogger(__name__)
 
 
-def build_mechanics(scene, mesh, gel, F0):
+def build_mechanics(scene, mesh, gel, F0, reuse_factorization=False):
+    """The scene's GelMechanics; ``reuse_factorization`` (modified Newton) for transient runs."""
     from ..mechanics import GelMechanics
 
     sv = scene["solver"]
     return GelMechanics(mesh, gel, F0=F0, kind=scene["scene"]["kind"], order=scene["mesh"]["order"],
                         bcs=mechanics_bcs(scene), T_ref=scene["initial"]["T"], solver=sv["linear"],
-                        rtol=sv["newton_rtol"], maxiter=sv["newton_maxit"])
+                        rtol=sv["newton_rtol"], maxiter=sv["newton_maxit"], reuse_factorization=reuse_factorization)
 
 
 def build_static(scene: dict) -> dict:

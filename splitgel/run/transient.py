@@ -53,7 +53,7 @@ class TransientRun:
         # input checks first: nothing is built for a scene that is going to be refused
         self.points = probe_points(scene, mesh)
         if self.has_mech:
-            self.mech = build_mechanics(scene, mesh, gel, F0)
+            self.mech = build_mechanics(scene, mesh, gel, F0, reuse_factorization=sv["reuse_factorization"])
         else:
             Ibar0 = float(np.sum(np.square(F0)) / J0 ** (2 / 3))
             self.mech = FrozenMechanics(ncells, dim, J0, Ibar0)
