@@ -59,3 +59,32 @@ class ThermalPhases:
 
 
 WATER_AND_PNIPAM = ThermalPhases()
+
+
+def dry_ratios(volume_ratio, J0: float, phases: ThermalPhases = WATER_AND_PNIPAM) -> tuple[float, float]:
+    """Volume and mass over those of the dry network, from the history's ``volume_ratio``.
+
+    ``volume_ratio`` is ``V / V0`` (V0 the initial mesh state, ``V0 = J0 V_dry``).  Both phases
+    are incompressible (docs/model.md section 1), so the gel holds the dry polymer,
+    ``rho_p V_dry``, and the solvent that filled the rest, ``rho_s (V - V_dry)``:
+
+    ``V / V_dry = J0 volume_ratio``, ``m / m_dry = 1 + (rho_s / rho_p) (V / V_dry - 1)``,
+
+    with the densities of the heat model (paper Table 1: 1.2e3 and 1e3 kg/m^3).
+
+    Parameters
+    ----------
+    volume_ratio : float
+        ``V / V0``.
+    J0 : float
+        ``det F0`` of the initial mesh state (from dry).
+    phases : ThermalPhases
+        Where the densities come from.
+
+    Returns
+    -------
+    (float, float)
+        ``V / V_dry`` and ``m / m_dry``.
+    """
+    v = float(volume_ratio) * float(J0)
+    return v, 1.0 + phases.rho_s / phases.rho_p * (v - 1.0)

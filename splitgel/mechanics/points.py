@@ -44,9 +44,11 @@ class PointEvaluator:
                 raise InputError(f"point {x.tolist()} lies in no element of the mesh")
             for e, X in held:
                 if mech.kind == "axisymmetric" and x[0] <= 1e-12 * size:
-                    # on the axis the hoop stretch u_r/R is the limit du_r/dR: evaluate just off it
-                    X = X.copy()
-                    X[0] = min(1.0, X[0] + 1e-7) if X[0] < 0.5 else max(0.0, X[0] - 1e-7)
+                    # on the axis the hoop stretch u_r/R is the limit du_r/dR: evaluate just off it,
+                    # moving towards the element's centre (which reference axis maps to r depends on
+                    # the element's orientation; a quad's centre is (1/2, 1/2), a triangle's (1/3, 1/3))
+                    centre = np.full_like(X, 0.5 if mech.mesh.t.shape[0] == 4 else 1.0 / 3.0)
+                    X = X + 1e-7 * (centre - X)
                 basis = skfem.CellBasis(mech.mesh, mech.element, elements=np.array([e]),
                                         quadrature=(X[:, None], np.ones(1)))
                 op, _ = operator(basis, mech.kind)

@@ -18,6 +18,7 @@ from ..coupling import FrozenMechanics, OperatorSplit, StepControl
 from ..coupling.adapters import HeatAdapter, SolventAdapter
 from ..coupling.driver import CoupledState
 from ..errors import NumericalFailure
+from ..material.thermal import dry_ratios
 from ..scene import gel_of
 from .directory import RunDirectory
 from .fields import FieldTransfer
@@ -122,8 +123,9 @@ class TransientRun:
     def row(self, state: CoupledState) -> dict:
         f = state.fields
         vol = self.mech.volume_ratio(state.u) if self.has_mech else 1.0
-        row = {"t_s": state.t * self.time_scale_s, "tbar": state.t, "dt": state.stats.get("dt", 0.0),
-               "volume_ratio": vol, "J_mean": float(np.mean(f["J"])),
+        v_dry, m_dry = dry_ratios(vol, self.J0)
+        row = {"t_s": state.t * self.time_scale_s, "volume_ratio_dry": v_dry, "mass_ratio_dry": m_dry,
+               "tbar": state.t, "dt": state.stats.get("dt", 0.0), "volume_ratio": vol, "J_mean": float(np.mean(f["J"])),
                "fs_iterations": state.stats.get("fs_iterations", 0),
                "newton_iterations": state.stats.get("newton_iterations", 0)}
         row.update(Probes.columns(self.probe_values(state)))
@@ -252,8 +254,10 @@ def iter_transient(scene: dict, out, progress, resume: bool = False, source: dic
     probes = tr.probe_values(last)
     final = {"tbar": last.t, "t_s": last.t * tr.time_scale_s,
              "volume_ratio": tr.mech.volume_ratio(last.u) if tr.has_mech else 1.0,
+             "volume_ratio_dry": None, "mass_ratio_dry": None,
              "J_mean": float(np.mean(last.fields["J"])), "T_mean": float(np.mean(last.T)),
              "mu_mean": float(np.mean(last.mu))}
+    final["volume_ratio_dry"], final["mass_ratio_dry"] = dry_ratios(final["volume_ratio"], tr.J0)
     extra = {"F0": list(tr.F0), "totals": last.totals}
     if tr.has_mech:
         # the mechanics' linear algebra of this process (a resumed run counts from its resume)
