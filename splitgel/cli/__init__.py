@@ -1,4 +1,4 @@
-"""The ``splitgel`` command line: ``run``, ``equilibrium``, ``validate``, ``demo``, ``scenes``.
+"""The ``splitgel`` command line: ``run``, ``equilibrium``, ``validate``, ``demo``, ``scenes``, ``sweep``, ``fit``.
 
 Exit codes: 0 done, 1 numerical failure (message says where and why), 2 bad input
 (one line on stderr, no traceback).
@@ -21,6 +21,8 @@ COMMANDS = {
     "validate": "validate",
     "demo": "demo",
     "scenes": "scenes",
+    "sweep": "sweep",
+    "fit": "fit",
 }
 
 
@@ -62,7 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     if not args.verbose:
         # scikit-fem and FiPy announce every basis they build at INFO
-        for noisy in ("skfem", "fipy"):
+        # (and Dask announces every worker, nanny and connection of a sweep's cluster)
+        for noisy in ("skfem", "fipy", "distributed"):
             logging.getLogger(noisy).setLevel(logging.WARNING)
     try:
         return int(args._handler(args) or 0)
