@@ -1,0 +1,46 @@
+"""The dry disk of Fig. 6 (axisymmetric, method 1) from the dry state to its analytic end state.
+
+A coarse r-z mesh of ``studies/dry_disk_B03.toml``: the end state is homogeneous whatever the
+mesh, so it must be the analytic free swelling at 297 K, mu = 0 (docs/model.md section 5),
+independently computed by :func:`splitgel.equilibrium.free_swelling`.  The history's dry
+ratios must follow from its volume_ratio and the phase densities, and solvent is conserved.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import splitgel
+from splitgel.equilibrium import free_swelling
+from splitgel.material.thermal import WATER_AND_PNIPAM
+from splitgel.scene import gel_of
+
+SCENE = Path(__file__).resolve().parents[1] / "studies" / "dry_disk_B03.toml"
+
+
+def test_dry_disk_reaches_the_analytic_free_swelling_state(tmp_path):
+    sets = {"mesh.cells": [5, 2], "output.xdmf": False, "output.figures": False}
+    scene = splitgel.load_scene(SCENE, sets)
+    gel = gel_of(scene)
+    (state,) = [s for s in free_swelling(gel, 0.0).states_at(297.0) if s.stable]
+    run = splitgel.run(scene, out=tmp_path / "disk", quiet=True)
+    s = run.summary
+    assert s["status"] == "ok" and "equilibrium" in s["message"], s["message"]
+    fin = s["final"]
+    # six digits of J = 17.6363 (stop_tol 1e-10: mu within ~1e-9 kT, dJ/dmu = 3.2e3)
+    assert fin["volume_ratio_dry"] == pytest.approx(state.J, rel=1e-6)
+    assert fin["J_mean"] == pytest.approx(state.J, rel=1e-6)
+    for p in s["probes"].values():
+        assert p["stretch"] == pytest.approx(state.stretch, rel=1e-6)
+    h = run.history
+    J0 = 1.0001**3
+    assert np.allclose(h["volume_ratio_dry"], J0 * h["volume_ratio"], rtol=1e-13)
+    rho = WATER_AND_PNIPAM.rho_s / WATER_AND_PNIPAM.rho_p
+    assert np.allclose(h["mass_ratio_dry"], 1 + rho * (h["volume_ratio_dry"] - 1), rtol=1e-13)
+    # it really swells from dry: the first row is the dry state, the curve rises monotonically
+    assert h["volume_ratio_dry"].iloc[0] == pytest.approx(J0, rel=1e-12)
+    assert np.all(np.diff(h["volume_ratio_dry"].to_numpy()) > -1e-9)
+    assert abs(s["mass_error"]) < 1e-8
