@@ -1,8 +1,10 @@
 """``splitgel fit`` round trip: synthetic data from known Nv and D, 0.2 % noise, recovered within 2 SE.
 
 The scene is the bonded layer of method 1 (303 K -> 283 K), one column of 4 cells at order 1,
-up to tbar = 60 (most of the swelling), so that each residual run takes a few seconds.  D
-only rescales time there (method 1), so the fit runs only for Nv and its finite difference.
+up to tbar = 300 (onto the plateau), so that each residual run takes a few seconds.  The data
+is V / V_dry, which the plateau ties to Nv (the layer's thickness ratio hardly depends on it)
+and the rise to D.  D only rescales time there (method 1), so only Nv and its finite
+difference cost runs.
 """
 
 from __future__ import annotations
@@ -31,18 +33,19 @@ def synthetic(tmp_path_factory):
 
     d = tmp_path_factory.mktemp("fit")
     run = splitgel.run(SCENE, out=d / "truth", quiet=True,
-                       overrides=[*SETS, f"material.Nv={NV}", f"material.D={D}", "time.end=60.0",
+                       overrides=[*SETS, f"material.Nv={NV}", f"material.D={D}", "time.end=300.0",
                                   "output.xdmf=false", "output.figures=false"])
     h = run.history
     # 25 times spread over the swelling (log-spaced: the curve is steepest early)
     t = np.geomspace(40.0, float(h["t_s"].iloc[-1]) * 0.95, 25)
-    y = np.interp(t, h["t_s"], h["volume_ratio"])
+    # V / V_dry: the layer's initial free swelling at 303 K depends on Nv, its thickness ratio hardly
+    y = np.interp(t, h["t_s"], h["volume_ratio_dry"])
     rng = np.random.default_rng(20261215)
     y_noisy = y * (1 + 0.002 * rng.standard_normal(t.size))
     path = d / "curve.csv"
     with path.open("w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["time_s", "volume_ratio"])
+        w.writerow(["time_s", "volume_ratio_dry"])
         w.writerows(zip(t, y_noisy))
     return d, path
 
