@@ -130,6 +130,11 @@ def _client(scheduler: str | None, workers: int | None):
         from distributed import Client, LocalCluster
     except ImportError:  # pragma: no cover - a plain dependency
         raise InputError("splitgel sweep needs dask distributed: pip install 'dask[distributed]'") from None
+    # importing distributed configures its loggers at INFO (every worker, nanny and connection):
+    # quiet unless the caller asked for debug output
+    quiet = logging.getLogger().getEffectiveLevel() > logging.DEBUG
+    if quiet:
+        logging.getLogger("distributed").setLevel(logging.WARNING)
     if scheduler:
         try:
             return Client(scheduler, timeout="20s"), None
@@ -140,7 +145,8 @@ def _client(scheduler: str | None, workers: int | None):
     saved = {v: os.environ.get(v) for v in THREAD_VARS}
     os.environ.update({v: "1" for v in THREAD_VARS})
     try:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                               silence_logs=logging.WARNING if quiet else False)
     finally:
         for v, old in saved.items():
             if old is None:
