@@ -95,6 +95,8 @@ class _Model:
         from .api import load_scene
 
         self.scene_path, self.params, self.t, self.column = scene_path, list(params), t, column
+        #: the user's scene (with their --set): what fitted.toml writes, without the fit's own run settings
+        self.user_scene = load_scene(scene_path, common)
         self.common = [*common]
         if not any(s.split("=", 1)[0].strip() == "time.rtol" for s in self.common):
             self.common.append(f"time.rtol={RUN_RTOL!r}")
@@ -268,7 +270,7 @@ def fit(scene_path, data, params, out, *, common=None, client=None, scheduler=No
         fitted = model.predict(best)
     (out / "fit.json").write_text(json.dumps(result, indent=1))
     _figure(out / "fit.png", t, y, fitted, column, result)
-    (out / "fitted.toml").write_text(fitted_scene_toml(model.scene, best))
+    (out / "fitted.toml").write_text(fitted_scene_toml(model.user_scene, best))
     log.info("fit: %s in %d runs", ", ".join(f"{k} = {v:.6g}" for k, v in best.items()), model.runs)
     return result
 

@@ -24,8 +24,18 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 GELS = ("B07", "B03")
-#: the analytic free-swelling J at 297 K, mu = 0 (docs/fig6.md)
+#: the analytic free-swelling J at 297 K, mu = 0, of the presets (docs/fig6.md)
 J_END = {"B07": 35.9569, "B03": 17.6363}
+
+
+def analytic_end(scene: dict) -> float:
+    """J of the analytic free swelling at the scene's bath (docs/model.md section 5)."""
+    from splitgel.equilibrium import free_swelling
+    from splitgel.scene import gel_of
+
+    (state,) = [s for s in free_swelling(gel_of(scene), scene["bath"]["mu"]).states_at(scene["bath"]["T"])
+                if s.stable]
+    return float(state.J)
 
 
 def _run(scene, out: Path, sets: list[str]):
@@ -78,12 +88,14 @@ def main(out_dir, data: dict | None = None, sets: list[str] | None = None) -> di
         h = run.history
         pos = h["t_s"] > 0
         ax.semilogx(h["t_s"][pos] / 3600.0, h["volume_ratio_dry"][pos], "-", color=color, label=label)
-        ax.axhline(J_END[gel], color=color, ls=":", lw=0.8)
+        end = analytic_end(run.summary["resolved"])  # the fitted gel's, where fitted
+        ax.axhline(end, color=color, ls=":", lw=0.8)
         fin = run.summary["final"]
-        entry.update({"volume_ratio_dry": fin["volume_ratio_dry"], "analytic": J_END[gel],
+        entry.update({"volume_ratio_dry": fin["volume_ratio_dry"], "analytic": end,
                       "t_s": fin["t_s"], "status": run.status, "message": run.summary["message"],
                       "steps": run.summary["steps"], "wall_time_s": run.summary["wall_time_s"]})
         result[gel] = entry
+    ax.set_xlim(left=1e-3)  # from 3.6 s: before that the disks have barely begun
     ax.set_xlabel("t (h)")
     ax.set_ylabel("swelling ratio V / V_dry")
     ax.set_title("Fig. 6: dry disks (1 cm x 2 mm) in water at 297 K; dotted: analytic end states", fontsize=9)
