@@ -21,6 +21,7 @@ heat equation, and an independent replay of the heat steps.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -628,3 +629,13 @@ def test_false_convergence_with_heat_loses_solvent():
     # itself is only ~1e-10, so the relative mass_error says little here)
     assert new.stats["fs_iterations"] > 1
     assert abs(new.content - st0.content - new.inflow_integral) < 1e-8
+
+
+@pytest.mark.parametrize("fs_iterations,expected", [(3, 1.5), (20, 1.1)])
+def test_a_struggling_coupling_grows_the_step_slowly_not_never(fs_iterations, expected):
+    """More than half of time.iterations used: growth capped at 1.1 (it used to be 1.0, which
+    froze the 80 x 32 dry disk at one step size for good); an easy step grows by time.growth."""
+    drv, st0 = cooled_gel(6, _control(iterations=30, growth=1.5, max_change=1e9))
+    new = replace(st0, t=st0.t + 1e-3)  # mu unchanged: no max_change limit
+    dt = drv._next_dt(st0, new, {"fs_iterations": fs_iterations}, 1e-3, None, 1)
+    assert dt == pytest.approx(expected * 1e-3, rel=1e-12)

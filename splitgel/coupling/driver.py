@@ -52,6 +52,10 @@ from .timestep import (
 log = logging.getLogger(__name__)
 
 
+#: largest step growth after a step that needed more than half the fixed-stress iterations
+STRUGGLING_GROWTH = 1.1
+
+
 def _scene_default(section, key):
     return DEFAULTS[section][key][0]
 
@@ -319,7 +323,10 @@ class OperatorSplit:
         else:
             factor = ctl.growth
         if stats["fs_iterations"] > max(4, c.iterations // 2):
-            factor = min(factor, 1.0)  # the coupling is struggling: do not grow
+            # the coupling is struggling: grow slowly.  Not at all froze runs whose iteration
+            # count is high at every step size (the 80 x 32 dry disk sat at dt 0.53 with
+            # 17-19 of 30); a step that then fails is halved as usual
+            factor = min(factor, STRUGGLING_GROWTH)
         change = self._change(state, new)
         stats["change"] = change
         if change > 0:
