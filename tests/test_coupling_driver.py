@@ -30,7 +30,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.optimize import fsolve
 
-from splitgel.coupling.driver import OperatorSplit, StepControl
+from splitgel.coupling.driver import OperatorSplit, StepControl, StepStats
 from splitgel.coupling.ports import Equilibrium, FrozenMechanics
 from splitgel.errors import NumericalFailure
 from splitgel.material import Gel, law
@@ -250,7 +250,7 @@ def test_converged_fixed_stress_step_is_the_monolithic_step(dt, anderson, beta):
     assert len(steps) == 2 and steps[-1][0] == pytest.approx(dt, rel=1e-14)
     new = steps[-1][1]
     assert new.totals["cutbacks"] == 0
-    assert new.stats["fs_iterations"] > 1            # it really iterated
+    assert new.stats.fs_iterations > 1            # it really iterated
     mu_ref, J_ref = monolithic_step(st0.mu, st0.fields["J"], dt, n)
     assert np.max(np.abs(mu_ref - st0.mu)) > 1e-4    # the step moved something
     assert np.max(np.abs(new.mu - mu_ref)) < 1e-8 * abs(MU_INIT)
@@ -437,7 +437,7 @@ def test_bad_fields_are_retried_then_reported(value, quantity):
     final = states[-1]
     assert final.t == pytest.approx(0.5)
     assert final.totals["cutbacks"] == 2
-    assert states[1].stats["dt"] == pytest.approx(0.025)
+    assert states[1].stats.dt == pytest.approx(0.025)
     assert np.all(np.isfinite(final.fields["J"])) and np.all(final.fields["J"] > 1)
     # permanent: a NumericalFailure naming the cell and the quantity
     ctl = _control(t_end=0.5, dt0=0.1, dt_min=1e-3)
@@ -483,7 +483,7 @@ def test_heat_only_with_frozen_mechanics_reaches_the_bath():
     # replay: the same implicit-Euler steps, done here, give the same temperatures
     T = np.full(n, T_HOT)
     for s in states[1:]:
-        T = implicit_heat_step(s.stats["dt"], T, np.full(n, alpha), 1.0 / n, T_COLD)
+        T = implicit_heat_step(s.stats.dt, T, np.full(n, alpha), 1.0 / n, T_COLD)
     assert np.max(np.abs(T - final.T)) < 1e-9
     # and the heat equation's slowest mode, exp(-(pi/2)^2 alpha t), sets the stopping time
     rate = (math.pi / 2) ** 2 * alpha
@@ -506,7 +506,7 @@ def test_heat_driven_mechanics_follows_local_temperature():
         assert np.allclose(free_mu(st.fields["J"], st.T), 0.0, atol=1e-10)
         if st.step:
             # the heat solve with the final J reproduces the accepted T (heat-mechanics iteration)
-            T_check = implicit_heat_step(st.stats["dt"], st_prev.T, (st.fields["J"] / J0) ** -0.5,
+            T_check = implicit_heat_step(st.stats.dt, st_prev.T, (st.fields["J"] / J0) ** -0.5,
                                          1.0 / n, T_COLD)
             assert np.max(np.abs(T_check - st.T)) < 1e-8
         st_prev = st
@@ -591,7 +591,7 @@ def _one_heating_step_residual(dt):
     cap = law.capacity(f0["J"], f0["Ibar"], new.T, GEL)
     # the coupled mass residual of iteration 0, from its definition (driver docstring / MODEL 7b)
     true = np.max(np.abs(f1["Jp"] - f0["Jp"] - cap / Jstart * (new.mu - st0.mu) - extra_dt))
-    return new.stats["mass_residual"], true, float(np.max(np.abs(extra_dt)))
+    return new.stats.mass_residual, true, float(np.max(np.abs(extra_dt)))
 
 
 def test_mass_residual_with_heat_is_the_signed_residual():
@@ -627,7 +627,7 @@ def test_false_convergence_with_heat_loses_solvent():
     # independent: the true coupled residual of the accepted state is 2 |extra dt| ~ 1e-6 >> tol,
     # so a correct driver iterates, and then the ledger closes to ~tol (absolute: the change
     # itself is only ~1e-10, so the relative mass_error says little here)
-    assert new.stats["fs_iterations"] > 1
+    assert new.stats.fs_iterations > 1
     assert abs(new.content - st0.content - new.inflow_integral) < 1e-8
 
 
@@ -637,5 +637,5 @@ def test_a_struggling_coupling_grows_the_step_slowly_not_never(fs_iterations, ex
     froze the 80 x 32 dry disk at one step size for good); an easy step grows by time.growth."""
     drv, st0 = cooled_gel(6, _control(iterations=30, growth=1.5, max_change=1e9))
     new = replace(st0, t=st0.t + 1e-3)  # mu unchanged: no max_change limit
-    dt = drv._next_dt(st0, new, {"fs_iterations": fs_iterations}, 1e-3, None, 1)
+    dt = drv._next_dt(st0, new, StepStats(fs_iterations=fs_iterations), 1e-3, None, 1)
     assert dt == pytest.approx(expected * 1e-3, rel=1e-12)

@@ -105,6 +105,28 @@ class StepControl:
 
 
 @dataclass
+class StepStats:
+    """What one accepted step took (``CoupledState.stats``; the t = 0 state has zeros)."""
+
+    #: the step's size (tbar)
+    dt: float = 0.0
+    fs_iterations: int = 0
+    newton_iterations: int = 0
+    #: the coupled mass residual of the accepted state (J' units)
+    mass_residual: float = 0.0
+    #: its local error norm (None without error control)
+    error: float | None = None
+    #: largest change of mu or T, relative to its initial jump
+    change: float = 0.0
+    #: cells with a negative local capacity met during the step
+    spinodal_cells: int = 0
+    #: the ledger's bookkeeping of the step: the per-cell defect of the accepted state and the
+    #: inflow rate of its last transport solve (None without solvent)
+    defect: np.ndarray | None = field(default=None, repr=False)
+    inflow: float | None = None
+
+
+@dataclass
 class CoupledState:
     """Everything needed to continue the integration (and to checkpoint it)."""
 
@@ -131,7 +153,7 @@ class CoupledState:
     q_last: float = 0.0
     #: the controller's memory: the last accepted error norm (0: none yet)
     err_last: float = 0.0
-    stats: dict = field(default_factory=dict)
+    stats: StepStats = field(default_factory=StepStats)
     totals: dict = field(default_factory=lambda: {"cutbacks": 0, "fs_iterations": 0, "newton_iterations": 0,
                                                   "transport": 0.0, "mechanics assembly": 0.0,
                                                   "mechanics solve": 0.0, "dt_min_used": 0.0,
@@ -185,7 +207,7 @@ class StepFailed(Exception):
 def _spinodal(cap, stats) -> np.ndarray:
     """Cells whose local state is unstable (dJ/dmu < 0 at fixed Ibar, sigma_m); counted in stats."""
     cells = np.flatnonzero(cap < 0)
-    stats["spinodal_cells"] = max(stats.get("spinodal_cells", 0), int(cells.size))
+    stats.spinodal_cells = max(stats.spinodal_cells, int(cells.size))
     return cells
 
 
@@ -322,13 +344,13 @@ class OperatorSplit:
             factor = ctl.factor(err, state.err_last or None, k, accepted=True)
         else:
             factor = ctl.growth
-        if stats["fs_iterations"] > max(4, c.iterations // 2):
+        if stats.fs_iterations > max(4, c.iterations // 2):
             # the coupling is struggling: grow slowly.  Not at all froze runs whose iteration
             # count is high at every step size (the 80 x 32 dry disk sat at dt 0.53 with
             # 17-19 of 30); a step that then fails is halved as usual
             factor = min(factor, STRUGGLING_GROWTH)
         change = self._change(state, new)
-        stats["change"] = change
+        stats.change = change
         if change > 0:
             factor = min(factor, max(0.5, c.max_change / change))
         return min(max(dt * factor, c.dt_min), c.dt_max)
@@ -336,14 +358,16 @@ class OperatorSplit:
     def _record(self, new, stats, dt, err):
         """Step statistics into the new state (and its running totals)."""
         new.err_last = float(err) if err is not None else 0.0
-        new.stats = {**stats, "dt": dt, **({"error": err} if err is not None else {})}
-        for k in ("fs_iterations", "newton_iterations"):
-            new.totals[k] += stats[k]
-        if stats.get("spinodal_cells"):
+        stats.dt, stats.error = dt, (float(err) if err is not None else None)
+        stats.defect = None  # booked into the state; not a statistic to keep
+        new.stats = stats
+        new.totals["fs_iterations"] += stats.fs_iterations
+        new.totals["newton_iterations"] += stats.newton_iterations
+        if stats.spinodal_cells:
             if not new.totals.get("spinodal_cells"):
                 log.warning("tbar = %.4g: %d cells inside the spinodal (dJ/dmu < 0 at fixed stress); the "
-                            "solvent balance is anti-diffusive there", new.t, stats["spinodal_cells"])
-            new.totals["spinodal_cells"] = max(new.totals.get("spinodal_cells", 0), stats["spinodal_cells"])
+                            "solvent balance is anti-diffusive there", new.t, stats.spinodal_cells)
+            new.totals["spinodal_cells"] = max(new.totals.get("spinodal_cells", 0), stats.spinodal_cells)
         first = new.totals["dt_max_used"] == 0.0
         new.totals["dt_min_used"] = dt if first else min(new.totals["dt_min_used"], dt)
         new.totals["dt_max_used"] = max(new.totals["dt_max_used"], dt)
@@ -399,7 +423,7 @@ class OperatorSplit:
     def _budget_message(self, state: CoupledState) -> str:
         tot = state.totals
         msg = (f"time.max_steps = {self.control.max_steps} steps used up at tbar = {state.t:.6g} "
-               f"(last step {state.stats.get('dt', state.dt):.3g}, {tot['cutbacks']} cut-backs)")
+               f"(last step {state.stats.dt or state.dt:.3g}, {tot['cutbacks']} cut-backs)")
         if tot.get("spinodal_cells"):
             cell = int(np.argmin(law.capacity(state.fields["J"], state.fields["Ibar"], state.T, self.gel)))
             msg += (f": {tot['spinodal_cells']} cells entered the spinodal (dJ/dmu < 0 at fixed stress, e.g. "
@@ -447,7 +471,7 @@ class OperatorSplit:
         coef = self._coefficients(state, dt)
         prev = state.past[0] if coef.bdf2 else None
         totals = dict(state.totals)
-        stats = {"fs_iterations": 0, "newton_iterations": 0}
+        stats = StepStats()
         fields_n = state.fields
         T_new = state.T
         # BDF2 on C dT/dt: implicit Euler over dt_eff from T^n + beta (T^n - T^{n-1})
@@ -474,12 +498,12 @@ class OperatorSplit:
         q = 0.0
         if self.solvent is not None:
             content = self.solvent.content(fields["Jp"])
-            inflow = stats["inflow"]
+            inflow = stats.inflow
             # the scheme's own quadrature of the inflow: content^{n+1} - content^n =
             # dt_eff F^{n+1} + beta (content^n - content^{n-1}), the latter as booked before
             q = coef.dt_eff * inflow + coef.beta * state.q_last
             inflow_integral += q
-        defect, defect_step = self._carry(state, stats.pop("defect", None), coef)
+        defect, defect_step = self._carry(state, stats.defect, coef)
         past = ({"mu": state.mu, "T": state.T, "Jp": fields_n["Jp"]},) + state.past[:1]
         new = replace(state, t=state.t + dt, step=state.step + 1, u=u, mu=mu, T=T_new, fields=fields,
                       content=content, inflow_integral=inflow_integral, totals=totals,
@@ -507,7 +531,7 @@ class OperatorSplit:
         res = self.mech.solve(mu, T, u0, looseness=looseness)
         totals["mechanics assembly"] += res.time_assembly
         totals["mechanics solve"] += res.time_solve
-        stats["newton_iterations"] += res.iterations
+        stats.newton_iterations += res.iterations
         if not res.converged:
             where = dict(res.where)
             if "cell" not in where and "element" not in where:
@@ -557,7 +581,7 @@ class OperatorSplit:
         (the mechanics solves before it may be inexact, ``fs_forcing``).
 
         ``rates`` are storage rates known before the step (BDF2's history, the carried
-        ledger defect), the same in every iteration.  On return ``stats["defect"]`` is the
+        ledger defect), the same in every iteration.  On return ``stats.defect`` is the
         signed change of J' per cell that the accepted state has and the last transport
         solve did not account for.  ``iterations = 1`` is one-pass staggering: one
         transport solve, one mechanics solve, the difference booked as the defect.
@@ -593,13 +617,13 @@ class OperatorSplit:
                 # as it is, the change booked in the defect; otherwise the balance is judged again
                 u_e, fields_e = self._mechanics(x, T_new, u_k, totals, stats, state, dt)
                 moved = fields_e["Jp"] - fields_k["Jp"]
-                stats["fs_iterations"] = k + 1
+                stats.fs_iterations = k + 1
                 if r + float(np.max(np.abs(moved))) < c.tol:
                     return self._accepted(stats, r, moved - booked, info, mu_t, fields_k, u_e, x, fields_e)
                 u_k, fields_k, exact = u_e, fields_e, True
                 continue
             if k > 0 and r < c.tol:
-                stats["fs_iterations"] = k
+                stats.fs_iterations = k
                 return self._accepted(stats, r, -booked, info, mu_t, fields_k, u_k, x, fields_k)
             if k == c.iterations:
                 break
@@ -619,7 +643,7 @@ class OperatorSplit:
             # one-pass staggering accepts this solve, so it is exact
             loose = max(1.0, c.fs_forcing * r / c.tol) if c.fs_forcing > 0 and c.iterations > 1 else 1.0
             u_new, fields_new = self._mechanics(x_next, T_new, u_k, totals, stats, state, dt, looseness=loose)
-            stats["fs_iterations"] = k + 1
+            stats.fs_iterations = k + 1
             if c.iterations == 1:
                 # what the mechanics changed beyond what the solve assumed is this step's defect
                 defect = fields_new["Jp"] - fields_k["Jp"] - booked
@@ -635,12 +659,12 @@ class OperatorSplit:
         balance's boundary term; a solver that does not report it (``info.inflow is None``)
         has it computed from that solve's solution and coefficients, which is the same.
         """
-        stats["mass_residual"] = r
-        stats["defect"] = defect
+        stats.mass_residual = r
+        stats.defect = defect
         inflow = info.inflow
         if inflow is None:
             inflow = self.solvent.inflow(mu_solved, fields_solved["J"], fields_solved["Jp"], fields_solved["Cinv_p"])
-        stats["inflow"] = inflow
+        stats.inflow = inflow
         return u, mu, fields
 
     def _heat_driven(self, state, dt, T_new, totals, stats, T_start):
@@ -649,7 +673,7 @@ class OperatorSplit:
         u, fields = state.u, state.fields
         for k in range(c.iterations):
             u, fields = self._mechanics(mu, T_new, u, totals, stats, state, dt)
-            stats["fs_iterations"] = k + 1
+            stats.fs_iterations = k + 1
             if self.heat is None or c.iterations == 1 or self.mech.frozen:
                 return u, mu, fields, T_new
             t0 = time.perf_counter()

@@ -115,9 +115,9 @@ class TransientRun:
         vol = self.mech.volume_ratio(state.u) if self.has_mech else 1.0
         v_dry, m_dry = dry_ratios(vol, self.J0)
         row = {"t_s": state.t * self.time_scale_s, "volume_ratio_dry": v_dry, "mass_ratio_dry": m_dry,
-               "tbar": state.t, "dt": state.stats.get("dt", 0.0), "volume_ratio": vol, "J_mean": float(np.mean(f["J"])),
-               "fs_iterations": state.stats.get("fs_iterations", 0),
-               "newton_iterations": state.stats.get("newton_iterations", 0)}
+               "tbar": state.t, "dt": state.stats.dt, "volume_ratio": vol, "J_mean": float(np.mean(f["J"])),
+               "fs_iterations": state.stats.fs_iterations,
+               "newton_iterations": state.stats.newton_iterations}
         row.update(Probes.columns(self.probe_values(state)))
         if self.has_diff:
             row["mass_error"] = state.mass_error
@@ -152,8 +152,8 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
         box["last"] = s
         if outcfg["checkpoint_every"] and s.step % outcfg["checkpoint_every"] == 0:
             checkpoint(s)
-        progress.update(f"tbar = {s.t:.4g} / {scene['time']['end']:g}  dt = {s.stats.get('dt', 0):.3g}  "
-                        f"fs {s.stats.get('fs_iterations', 0)}  newton {s.stats.get('newton_iterations', 0)}")
+        progress.update(f"tbar = {s.t:.4g} / {scene['time']['end']:g}  dt = {s.stats.dt:.3g}  "
+                        f"fs {s.stats.fs_iterations}  newton {s.stats.newton_iterations}")
         yield s
         if stop.requested:
             return
