@@ -24,12 +24,45 @@ class MechanicsPort(Protocol):
         """``J, Jp, Ibar, sigma_m`` (ncells,) and ``Cinv_p`` (dim, dim, ncells)."""
 
 
+class SolveResult(Protocol):
+    """What every transport solve reports (attributes, typed; the callee fills no dict)."""
+
+    sweeps: int
+    residual: float
+    linear_iterations: int
+    wall_time_s: float
+
+
+class SolventResult(SolveResult, Protocol):
+    """The result of :meth:`SolventPort.solve`."""
+
+    #: net inflow rate through the bath faces at the new mu, from the solve's own face
+    #: fluxes: exactly the boundary term of the step's discrete balance (content per tbar)
+    inflow: float
+    #: ``max |mu^{k+1} - mu^k|``
+    dmu: float
+
+
+class HeatResult(SolveResult, Protocol):
+    """The result of :meth:`HeatPort.solve`."""
+
+    #: heat inflow rate through the bath faces at the new T
+    inflow: float
+    #: nonlinear (k_s(T)) iterations of the step
+    picard: int
+
+
 class SolventPort(Protocol):
-    """Fixed-stress solve of the solvent mass balance for mu (time in tbar)."""
+    """Fixed-stress solve of the solvent mass balance for mu (time in tbar).
+
+    An implementation keeps no fields of its own: the old and iterate fields are
+    arguments, so a step depends on its arguments alone.
+    """
 
     def solve(self, dt: float, mu_iter: np.ndarray, Jp_iter: np.ndarray, Jp_old: np.ndarray,
-              J: np.ndarray, Cinv_p: np.ndarray, cap: np.ndarray, extra_rate: np.ndarray | None):
-        """mu of the next iterate (and an info object)."""
+              J: np.ndarray, Cinv_p: np.ndarray, cap: np.ndarray,
+              extra_rate: np.ndarray | None) -> tuple[np.ndarray, SolventResult]:
+        """mu of the next iterate, and the solve's result."""
 
     def content(self, Jp: np.ndarray) -> float:
         """Solvent content: sum over cells of mesh volume times J'."""
@@ -37,12 +70,19 @@ class SolventPort(Protocol):
     def inflow(self, mu: np.ndarray, J: np.ndarray, Jp: np.ndarray, Cinv_p: np.ndarray) -> float:
         """Net inflow rate through the bath faces (content per tbar)."""
 
+    def forget_factorizations(self) -> None:
+        """Drop any kept factorisation (the driver calls it at the start of every step)."""
+
 
 class HeatPort(Protocol):
-    """Implicit Euler heat step (time in tbar)."""
+    """Implicit heat step (time in tbar), from the given old temperature."""
 
-    def solve(self, dt: float, T_old: np.ndarray, J: np.ndarray, Jp: np.ndarray, Cinv_p: np.ndarray):
-        """T at the end of the step (and an info object)."""
+    def solve(self, dt: float, T_old: np.ndarray, J: np.ndarray, Jp: np.ndarray,
+              Cinv_p: np.ndarray) -> tuple[np.ndarray, HeatResult]:
+        """T at the end of the step, and the solve's result."""
+
+    def forget_factorizations(self) -> None:
+        """Drop any kept factorisation (the driver calls it at the start of every step)."""
 
 
 class FrozenMechanics:

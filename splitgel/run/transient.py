@@ -15,7 +15,6 @@ from contextlib import nullcontext
 import numpy as np
 
 from ..coupling import FrozenMechanics, OperatorSplit, StepControl
-from ..coupling.adapters import HeatAdapter, SolventAdapter
 from ..coupling.driver import CoupledState
 from ..errors import NumericalFailure
 from ..scene import gel_of
@@ -78,18 +77,18 @@ class TransientRun:
         if self.has_diff:
             mu_gel = bath_jump_mu(F0, T_gel, gel, free_axis(scene))
             self.mu_init = np.full(ncells, mu_gel)
-            self.solvent = SolventAdapter(SolventTransport(mesh, faces, mu_bath, self.mu_init, axisymmetric=axisym,
-                                                           solver=sv["transport"], tol=sv["transport_tol"],
-                                                           nonorthogonal=sv["nonorthogonal"]), J0)
+            self.solvent = SolventTransport(mesh, faces, mu_bath, J0=J0, axisymmetric=axisym,
+                                            engine=sv["transport_engine"], solver=sv["transport"],
+                                            tol=sv["transport_tol"], nonorthogonal=sv["nonorthogonal"])
         else:
             mu_gel = mu_bath  # method 2: diffusion instantaneous, mu = bath everywhere
             self.mu_init = np.full(ncells, float(mu_bath))
             self.solvent = None
         self.heat = None
         if self.has_heat:
-            self.heat = HeatAdapter(HeatTransport(mesh, gel.D, T0=T0, bath_faces=faces, T_bath=T1,
-                                                  axisymmetric=axisym, solver=sv["transport"],
-                                                  tol=sv["transport_tol"], nonorthogonal=sv["nonorthogonal"]))
+            self.heat = HeatTransport(mesh, gel.D, bath_faces=faces, T_bath=T1, axisymmetric=axisym,
+                                      engine=sv["transport_engine"], solver=sv["transport"],
+                                      tol=sv["transport_tol"], nonorthogonal=sv["nonorthogonal"])
         self.split = OperatorSplit(self.mech, gel, J0, solvent=self.solvent, heat=self.heat,
                                    control=_control(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
                                    T_init=T_gel if self.has_heat else T1,

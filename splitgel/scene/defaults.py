@@ -99,9 +99,17 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "newton_maxit": (30, "Newton iterations at most"),
         "reuse_factorization": (True, "transient runs: modified Newton reusing the mechanics factorisation "
                                       "within a step (refactorised when a step contracts poorly)"),
-        "transport": ("pcg", 'transport solver: "lu" (a fresh SuperLU each solve) or "pcg"/"gmres" (Krylov: '
-                             'GMRES preconditioned by a kept LU on the fast path, whose matrix is nonsymmetric)'),
-        "transport_tol": (1e-10, "FiPy solver tolerance"),
+        "transport": ("gmres-lu", 'transport linear solver: "gmres-lu" (GMRES preconditioned by a sparse LU kept '
+                                  'over the solves of a step, refactorised when it needs more than 10 '
+                                  'iterations) or "lu" (a fresh sparse LU per solve); "pcg" and "gmres" are '
+                                  'deprecated names of "gmres-lu" (what they ran)'),
+        "transport_engine": ("scipy", 'who solves the transport\'s finite-volume system, built from one '
+                                      'description (face coefficients, sources, boundary values): "scipy" '
+                                      '(assembled as one sparse matrix, tangential flux implicit) or "fipy" '
+                                      "(FiPy's own TransientTerm, ImplicitSourceTerm and DiffusionTerm with our "
+                                      "face coefficients, r-weighting and exact volumes, the tangential flux "
+                                      "swept as an explicit source); see docs/model.md section 9"),
+        "transport_tol": (1e-10, "transport linear solver tolerance (relative to the right-hand side)"),
         "field_transfer": ("linear", 'how the cells\' mu and T reach the mechanics\' quadrature points: "linear" '
                                      '(limited least-squares reconstruction with the bath value on bath faces, '
                                      'cell means kept) or "constant" (the cell value)'),

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import logging
 import math
 import tomllib
 from pathlib import Path
@@ -19,6 +20,8 @@ from pathlib import Path
 from ..errors import InputError
 from ..material.params import CHI_FIT_RANGE, PRESETS, Gel
 from .defaults import CONTINUATIONS, DEFAULTS, ELEMENTS, FREE_TABLES, KINDS, PHYSICS, SCHEMES, SHAPES
+
+_log = logging.getLogger(__name__)
 
 
 def defaults() -> dict:
@@ -224,8 +227,7 @@ def _check_values(doc: dict) -> None:
     _positive(doc, "solver", "transport_tol")
     _positive(doc, "solver", "memory_limit_gb", strict=False)
     _check_time_scale(doc)
-    if doc["solver"]["transport"] not in ("lu", "pcg", "gmres"):
-        raise InputError(f"solver.transport must be lu, pcg or gmres, got {doc['solver']['transport']!r}")
+    _check_transport_solver(doc["solver"])
     if doc["output"]["every"] < 1 or doc["output"]["checkpoint_every"] < 0:
         raise InputError("output.every must be >= 1 and output.checkpoint_every >= 0")
     for name, bc in doc["bc"].items():
@@ -248,6 +250,23 @@ def _check_values(doc: dict) -> None:
     _check_stability(doc["stability"], transient)
     if "diffusion" in phys:
         _check_bath_has_equilibrium(doc)
+
+
+def _check_transport_solver(sv):
+    """``solver.transport`` (an old name is logged and replaced by its honest one) and the engine."""
+    from ..transport._fipy import DEPRECATED, SOLVERS
+    from ..transport.operator import ENGINES
+
+    name = sv["transport"]
+    if name in DEPRECATED:
+        new = DEPRECATED[name]
+        _log.warning('solver.transport = "%s" is deprecated: it runs %s; write "%s"', name, SOLVERS[new], new)
+        sv["transport"] = new
+    elif name not in SOLVERS:
+        raise InputError(f"solver.transport must be one of {', '.join(SOLVERS)}, got {name!r}")
+    if sv["transport_engine"] not in ENGINES:
+        raise InputError(f"solver.transport_engine must be one of {', '.join(ENGINES)}, "
+                         f"got {sv['transport_engine']!r}")
 
 
 def _check_continuation(load):

@@ -22,19 +22,48 @@ from ..errors import InputError
 _log = logging.getLogger(__name__)
 _FIPY = None
 
-#: Solver names accepted by :func:`make_solver` -> FiPy class names.
+#: Transport solver names -> what runs (both engines; see :mod:`splitgel.transport.operator`)
 SOLVERS = {
-    "lu": "LinearLUSolver",
-    "pcg": "LinearPCGSolver",
-    "gmres": "LinearGMRESSolver",
+    "lu": "a fresh sparse LU (SuperLU) per solve",
+    "gmres-lu": "GMRES preconditioned by an LU kept over the solves of a step, refactorised when it needs "
+                "more than 10 iterations",
 }
 
-#: Preconditioner names accepted by :func:`make_solver` (scipy suite).
-PRECONDITIONERS = {
-    "none": None,
-    "jacobi": "JacobiPreconditioner",
-    "ilu": "ILUPreconditioner",
-}
+#: Old names that ran something else than they said -> their honest name.  ``"pcg"`` and
+#: ``"gmres"`` both ran GMRES with a kept LU on the production (scipy) path.
+DEPRECATED = {"pcg": "gmres-lu", "gmres": "gmres-lu"}
+
+
+def solver_name(solver: str, warn: bool = True) -> str:
+    """The honest transport solver name for ``solver`` (an old alias warns).
+
+    Parameters
+    ----------
+    solver : str
+        ``"lu"`` or ``"gmres-lu"``; the deprecated ``"pcg"`` and ``"gmres"`` give
+        ``"gmres-lu"`` with a :class:`DeprecationWarning`.
+    warn : bool
+        Whether an alias warns (the scene loader logs its own warning instead).
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    InputError
+        For an unknown name.
+    """
+    name = str(solver).lower()
+    if name in DEPRECATED:
+        new = DEPRECATED[name]
+        if warn:
+            warnings.warn(f"transport solver {name!r} is deprecated: it runs {SOLVERS[new]}; call it {new!r}",
+                          DeprecationWarning, stacklevel=3)
+        return new
+    if name not in SOLVERS:
+        raise InputError(f"unknown transport solver {solver!r}; choose one of {', '.join(SOLVERS)}")
+    return name
 
 
 def fipy():
@@ -73,39 +102,52 @@ def mesh_classes():
     return fp.meshes.mesh2D.Mesh2D, fp.meshes.mesh.Mesh
 
 
-def make_solver(solver="lu", tol: float = 1e-12, iterations: int = 2000, precon="default"):
-    """Build a FiPy linear solver by name.
+def make_solver(solver="lu", tol: float = 1e-12, iterations: int = 2000, precon=None):
+    """Build the FiPy linear solver of a transport solver name (the FiPy engine's).
 
     Parameters
     ----------
-    solver : str or fipy Solver
-        ``"lu"`` (scipy SuperLU, the default), ``"pcg"`` or ``"gmres"``; a solver
-        instance is returned unchanged.  ``"pcg:jacobi"``/``"gmres:ilu"`` choose a
-        preconditioner too.
+    solver : str
+        ``"lu"`` (FiPy's ``LinearLUSolver``) or ``"gmres-lu"`` (FiPy's
+        ``LinearGMRESSolver``; pass the kept-LU preconditioner as ``precon``).
     tol : float
         Residual tolerance relative to the right-hand side norm (``criterion="RHS"``).
     iterations : int
         Maximum Krylov iterations (LU: refinement steps, capped at 10 by FiPy).
-    precon : str
-        ``"none"``, ``"jacobi"`` or ``"ilu"`` for Krylov solvers; ``"default"`` is
-        Jacobi for PCG and ILU for GMRES (FiPy's own default is none).
+    precon : fipy Preconditioner, optional
 
     Returns
     -------
     fipy Solver
     """
     fp = fipy()
-    if not isinstance(solver, str):
-        return solver
-    name, _, pre = solver.lower().partition(":")
-    if name not in SOLVERS:
-        raise InputError(f"unknown transport solver {solver!r}; choose one of {', '.join(SOLVERS)}")
-    cls = getattr(fp, SOLVERS[name])
+    name = solver_name(solver)
     kwargs = dict(tolerance=tol, criterion="RHS", iterations=iterations)
-    if name != "lu":
-        pre = pre or (precon if precon != "default" else {"pcg": "jacobi", "gmres": "ilu"}[name])
-        if pre not in PRECONDITIONERS:
-            raise InputError(f"unknown preconditioner {pre!r}; choose one of {', '.join(PRECONDITIONERS)}")
-        pcls = PRECONDITIONERS[pre]
-        kwargs["precon"] = None if pcls is None else getattr(fp, pcls)()
-    return cls(**kwargs)
+    if name == "lu":
+        return fp.LinearLUSolver(**kwargs)
+    return fp.LinearGMRESSolver(precon=precon, **kwargs)
+
+
+def kept_lu_preconditioner(kept):
+    """A FiPy (scipy-suite) preconditioner that applies the LU held by ``kept``.
+
+    FiPy builds a preconditioner afresh for every solve; the transport loops solve
+    many nearly equal systems per step, so this one factorises only when ``kept``
+    holds no LU (``kept.forget()`` at the start of a step, or after a slow solve).
+    It subclasses FiPy's own preconditioner base class the way FiPy's
+    ``ILUPreconditioner`` does.
+
+    Parameters
+    ----------
+    kept : object with ``lu`` (SuperLU or None) and ``factor(A)``
+    """
+    fipy()
+    from fipy.solvers.scipy.preconditioners.scipyPreconditioner import ScipyPreconditioner
+    from scipy.sparse.linalg import LinearOperator
+
+    class KeptLUPreconditioner(ScipyPreconditioner):
+        def _applyToMatrix(self, matrix):
+            lu = kept.lu if kept.lu is not None else kept.factor(matrix)
+            return LinearOperator(matrix.shape, lu.solve), matrix
+
+    return KeptLUPreconditioner()

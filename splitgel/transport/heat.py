@@ -28,6 +28,7 @@ import numpy as np
 
 from ..errors import InputError, NumericalFailure
 from ..material.thermal import WATER_AND_PNIPAM, ThermalPhases
+from ._fipy import solver_name
 from .bridge import MeshView
 from .operator import FVOperator, SolveInfo
 
@@ -36,7 +37,7 @@ _log = logging.getLogger(__name__)
 
 @dataclass
 class HeatInfo(SolveInfo):
-    """:class:`~splitgel.transport.operator.SolveInfo` of the last sweep, plus the Picard loop.
+    """The typed result of :meth:`HeatTransport.solve`: :class:`SolveInfo` of the last Picard iteration, plus the loop.
 
     Attributes
     ----------
@@ -55,7 +56,10 @@ class HeatInfo(SolveInfo):
 
 
 class HeatTransport:
-    """Implicit-Euler heat conduction operator on the FiPy view of a scikit-fem mesh.
+    """Implicit-Euler heat conduction on the FiPy view of a scikit-fem mesh (a ``HeatPort``).
+
+    It keeps no fields of its own: :meth:`solve` gets the old temperature as an argument
+    and its Picard loop starts from it, so a step depends on its arguments alone.
 
     Parameters
     ----------
@@ -63,13 +67,14 @@ class HeatTransport:
     gel_D : float
         The gel's solvent diffusivity D (m^2/s) that defines tbar.
     phases : ThermalPhases
-    T0 : float or ndarray (ncells,)
-        Initial temperature (K).
     bath_faces : str or list of str
         Boundaries held at ``T_bath``; all others insulated.
     T_bath : float
     axisymmetric : bool
-    solver : str or fipy Solver
+    engine : {"scipy", "fipy"}
+        Who solves the finite-volume system (:mod:`splitgel.transport.operator`).
+    solver : str
+        ``"lu"`` or ``"gmres-lu"`` (default); ``"pcg"`` is a deprecated name of ``"gmres-lu"``.
     tol : float
         Linear tolerance; Picard and sweep tolerance relative to max |T|.
     max_picard : int
@@ -78,9 +83,9 @@ class HeatTransport:
         Non-orthogonal flux correction (see :mod:`splitgel.transport.operator`).
     """
 
-    def __init__(self, skmesh, gel_D, phases: ThermalPhases = WATER_AND_PNIPAM, T0=303.0,
-                 bath_faces=(), T_bath=283.0, *, axisymmetric=False, solver="lu", tol=1e-12,
-                 max_picard=30, max_sweeps=50, face_average="harmonic", nonorthogonal=False):
+    def __init__(self, skmesh, gel_D, phases: ThermalPhases = WATER_AND_PNIPAM, bath_faces=(), T_bath=283.0, *,
+                 axisymmetric=False, engine="scipy", solver="gmres-lu", tol=1e-12, max_picard=30, max_sweeps=50,
+                 face_average="harmonic", nonorthogonal=False):
         if not (gel_D > 0 and np.isfinite(gel_D)):
             raise InputError(f"gel_D must be a positive diffusivity in m^2/s, got {gel_D!r}")
         self.view = MeshView(skmesh, axisymmetric=axisymmetric)
@@ -89,23 +94,14 @@ class HeatTransport:
         self.tol = float(tol)
         self.max_picard = int(max_picard)
         self.T_bath = float(T_bath)
-        self.op = FVOperator(self.view, bath_faces, T_bath, T0, solver=solver, tol=tol,
+        self.op = FVOperator(self.view, bath_faces, T_bath, engine=engine, solver=solver_name(solver), tol=tol,
                              max_sweeps=max_sweeps, face_average=face_average, name="T",
                              nonorthogonal=nonorthogonal)
-        self.T_old = self.view.cell_values(T0, "T0").copy()
+        self.engine = engine
 
     def forget_factorizations(self):
-        """Drop kept factorisations (see :meth:`FVOperator.forget_factorizations`)."""
+        """Drop the kept factorisation: the next solve starts afresh."""
         self.op.forget_factorizations()
-
-    @property
-    def T(self) -> np.ndarray:
-        """Latest temperature per cell (K): the last :meth:`step`, or the accepted one."""
-        return np.array(self.op.var.value)
-
-    @T.setter
-    def T(self, value):
-        self.op.var.value = self.view.cell_values(value, "T")
 
     def capacity(self, J, Jp) -> np.ndarray:
         """``J' rho_m c_m`` per cell (J/(m^3 K) per mesh volume)."""
@@ -118,12 +114,14 @@ class HeatTransport:
         k = self.phases.conductivity(1.0 / v.cell_values(J, "J"), v.cell_values(T, "T"))
         return v.cell_tensor(Cinv_p, "Cinv_p") * (v.cell_values(Jp, "Jp") * k / self.D)[None, None, :]
 
-    def step(self, dt, J, Jp, Cinv_p):
-        """Advance from the accepted T by ``dt`` (tbar); returns the new T (not yet accepted).
+    def solve(self, dt, T_old, J, Jp, Cinv_p):
+        """One implicit step of ``dt`` (tbar) from ``T_old``; its Picard loop starts at ``T_old``.
 
         Parameters
         ----------
         dt : float
+        T_old : float or ndarray (ncells,)
+            The temperature the step starts from (BDF2: the driver's extrapolated start).
         J, Jp : ndarray (ncells,)
             Total J and J' = J/J0 at the new time level (the mechanics' current iterate).
         Cinv_p : ndarray (dim, dim, ncells), (ncells,) or scalar
@@ -142,14 +140,14 @@ class HeatTransport:
         if np.any(J <= 1.0):
             raise NumericalFailure("heat transport: J <= 1 in some cell",
                                    where={"cell": int(np.argmin(J)), "J": float(J.min())})
-        a = self.capacity(J, Jp) / dt
-        s = a * self.T_old
+        T_old = v.cell_values(T_old, "T_old").copy()
+        C = self.capacity(J, Jp)
         info = HeatInfo()
-        T_it = self.T
+        T_it = T_old
         for p in range(self.max_picard):
             K = self.conductivity_tensor(J, Jp, Cinv_p, T_it)
-            base = self.op.solve(K, a, s, where={"operator": "heat", "dt": dt, "picard": p + 1})
-            T_new = self.T
+            T_new, base = self.op.solve(K, capacity=C, dt=dt, u_old=T_old, u0=T_it,
+                                        where={"operator": "heat", "dt": dt, "picard": p + 1})
             info.dT = float(np.max(np.abs(T_new - T_it)))
             T_it = T_new
             if info.dT <= self.tol * max(1.0, float(np.max(np.abs(T_new)))) * 10:
@@ -163,15 +161,6 @@ class HeatTransport:
         info.wall_time_s = time.perf_counter() - t0
         return T_it, info
 
-    def accept(self):
-        """Commit the last step: its T becomes the starting point of the next."""
-        self.T_old = self.T
-
-    def reject(self):
-        """Discard the last step (T returns to the accepted field)."""
-        self.T = self.T_old
-
-    def energy(self, J, Jp, T=None) -> float:
+    def energy(self, J, Jp, T) -> float:
         """``sum(cell_measure * J' rho_m c_m T)`` (J per metre^3 of mesh-unit volume)."""
-        T = self.T if T is None else self.view.cell_values(T, "T")
-        return float(np.dot(self.view.cell_measure, self.capacity(J, Jp) * T))
+        return float(np.dot(self.view.cell_measure, self.capacity(J, Jp) * self.view.cell_values(T, "T")))

@@ -11,6 +11,9 @@ One fixed-stress iteration ``k`` of the step ``n -> n+1`` solves for ``mu^{k+1}`
 
     (c / J0) (mu^{k+1} - mu^k) / dt + (J'^k - J'^n) / dt + r = Div0( Mbar^k Grad0 mu^{k+1} )
 
+(the engines' transient term, ``TransientTerm`` on the FiPy engine, carries the first
+term for the increment ``mu^{k+1} - mu^k`` from an old value of 0)
+
 with ``c = dJ/dmu`` at fixed (Ibar, sigma_m) (the caller's ``law.capacity``), ``J'^k``
 the mechanics' actual J' after iteration ``k`` and ``r`` an optional extra rate (e.g.
 the thermal term of docs/model.md section 7b, see :meth:`SolventTransport.solve`).  When the loop has
@@ -26,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, NumericalFailure
+from ._fipy import solver_name
 from .bridge import MeshView
 from .operator import FVOperator, SolveInfo
 
@@ -34,13 +38,14 @@ _log = logging.getLogger(__name__)
 
 @dataclass
 class SolventInfo(SolveInfo):
-    """:class:`~splitgel.transport.operator.SolveInfo` plus the solvent bookkeeping.
+    """The typed result of :meth:`SolventTransport.solve`: :class:`SolveInfo` plus the bookkeeping.
 
     Attributes
     ----------
     inflow : float
         Net solvent inflow rate through the bath faces, from the operator's face fluxes
-        at the new mu (d content / d tbar, mesh-volume units).
+        at the new mu (d content / d tbar, mesh-volume units): exactly the boundary term
+        of the step's discrete balance.
     dmu : float
         ``max |mu^{k+1} - mu^k|``: the fixed-stress convergence measure.
     clipped : int
@@ -53,7 +58,10 @@ class SolventInfo(SolveInfo):
 
 
 class SolventTransport:
-    """Fixed-stress solvent transport operator on the FiPy view of a scikit-fem mesh.
+    """Fixed-stress solvent transport on the FiPy view of a scikit-fem mesh (a ``SolventPort``).
+
+    It keeps no fields of its own: every solve gets the old and the iterate's fields
+    as arguments (only a factorisation is kept, see :meth:`forget_factorizations`).
 
     Parameters
     ----------
@@ -63,14 +71,14 @@ class SolventTransport:
         Boundaries in contact with the bath (mu = mu_bath); all others are closed.
     mu_bath : float
         Bath chemical potential (kT), usually 0.
-    mu0 : float or ndarray (ncells,)
-        Initial chemical potential per cell.
-    Jp0 : float or ndarray (ncells,)
-        Initial J' (1 in the mesh state); starts the content ledger.
+    J0 : float or ndarray (ncells,)
+        ``det F0`` of the mesh state (``J = J0 J'``).
     axisymmetric : bool
         2-D r-z mesh (coordinate 0 = r): volumes and fluxes weighted by 2 pi r.
-    solver : str or fipy Solver
-        ``"lu"`` (default), ``"pcg"``, ``"gmres"`` (``"pcg:ilu"`` etc.).
+    engine : {"scipy", "fipy"}
+        Who solves the finite-volume system (:mod:`splitgel.transport.operator`).
+    solver : str
+        ``"lu"`` or ``"gmres-lu"`` (default); ``"pcg"`` is a deprecated name of ``"gmres-lu"``.
     tol : float
         Linear tolerance and tangential-sweep tolerance.
     face_average : {"harmonic", "arithmetic"}
@@ -79,41 +87,22 @@ class SolventTransport:
         Non-orthogonal flux correction (see :mod:`splitgel.transport.operator`).
     """
 
-    def __init__(self, skmesh, bath_faces=(), mu_bath=0.0, mu0=0.0, *, Jp0=1.0,
-                 axisymmetric=False, solver="lu", tol=1e-12, max_sweeps=50,
-                 face_average="harmonic", nonorthogonal=False):
+    def __init__(self, skmesh, bath_faces=(), mu_bath=0.0, *, J0=1.0, axisymmetric=False, engine="scipy",
+                 solver="gmres-lu", tol=1e-12, max_sweeps=50, face_average="harmonic", nonorthogonal=False):
         self.view = MeshView(skmesh, axisymmetric=axisymmetric)
-        self.op = FVOperator(self.view, bath_faces, mu_bath, mu0, solver=solver, tol=tol,
-                             max_sweeps=max_sweeps, face_average=face_average, name="mu",
-                             nonorthogonal=nonorthogonal)
         self.mu_bath = float(mu_bath)
+        self.J0 = self.view.cell_values(J0, "J0").copy()
         # The solve is posed for the increment mu^{k+1} - mu^k (zero on the bath): the
         # linear residual is then relative to the step's change, not to c mu / dt, which
         # is what makes the mass balance hold to ~1e-12 of the content change.
-        self.inc = FVOperator(self.view, bath_faces, 0.0, 0.0, solver=self.op.solver, tol=tol,
-                              max_sweeps=max_sweeps, face_average=face_average, name="dmu",
-                              nonorthogonal=nonorthogonal)
-        self.mu_old = self.view.cell_values(mu0, "mu0").copy()
-        self.Jp_old = self.view.cell_values(Jp0, "Jp0").copy()
-        self.content0 = self.content(self.Jp_old)
-        #: time integral of the accepted inflow (content units)
-        self.inflow_total = 0.0
-        self._pending = None
+        self.op = FVOperator(self.view, bath_faces, mu_bath, engine=engine, solver=solver_name(solver),
+                             tol=tol, max_sweeps=max_sweeps, face_average=face_average, name="mu",
+                             nonorthogonal=nonorthogonal)
+        self.engine = engine
 
-    # -- fields ------------------------------------------------------------------------------
     def forget_factorizations(self):
-        """Drop kept factorisations (see :meth:`FVOperator.forget_factorizations`)."""
+        """Drop the kept factorisation: the next solve starts afresh (a step depends on its arguments alone)."""
         self.op.forget_factorizations()
-        self.inc.forget_factorizations()
-
-    @property
-    def mu(self) -> np.ndarray:
-        """Latest mu per cell (the last solve; after :meth:`accept`, the accepted one)."""
-        return np.array(self.op.var.value)
-
-    @mu.setter
-    def mu(self, value):
-        self.op.var.value = self.view.cell_values(value, "mu")
 
     @property
     def cell_measure(self) -> np.ndarray:
@@ -141,33 +130,32 @@ class SolventTransport:
         return float(np.dot(self.view.cell_measure, self.view.cell_values(Jp, "Jp")))
 
     # -- the fixed-stress iteration ----------------------------------------------------------
-    def solve(self, dt, Jp_iter, Jp_old, J, Cinv_p, cap, J0, mu_iter=None, extra_rate=None):
+    def solve(self, dt, mu_iter, Jp_iter, Jp_old, J, Cinv_p, cap, extra_rate=None):
         """One fixed-stress transport solve; returns the new mu per cell.
 
         Parameters
         ----------
         dt : float
             Step in tbar.
+        mu_iter : ndarray (ncells,)
+            ``mu^k``, the mu the mechanics of iteration k stands at.
         Jp_iter : ndarray (ncells,)
-            The mechanics' actual J' after the current iteration (``J'^k``).
-        Jp_old : ndarray (ncells,) or None
-            J' of the last accepted step (``J'^n``); None = the one recorded by :meth:`accept`.
+            The mechanics' actual J' after iteration k (``J'^k``).
+        Jp_old : ndarray (ncells,)
+            J' of the last accepted step (``J'^n``).
         J : ndarray (ncells,)
             Total J of iteration k (for ``Mbar``).
         Cinv_p : ndarray (dim, dim, ncells)
             Element means of ``C'^{-1}`` of iteration k.
         cap : ndarray (ncells,)
             Fixed-stress capacity ``dJ/dmu`` (``law.capacity``); negative values
-            (unstable local relation) are clipped to 0 and counted in the info.
-        J0 : float or ndarray (ncells,)
-            ``det F0`` of the mesh state.
-        mu_iter : ndarray (ncells,), optional
-            ``mu^k`` the mechanics used; default: the latest mu.
+            (unstable local relation) are clipped to 0 and counted in the result.
         extra_rate : ndarray (ncells,), optional
             An extra rate of J' per cell not contained in ``Jp_iter`` (method 1 + heat:
             ``(1/J0) dJ/dT dT/dt`` for the part of the temperature change the mechanics
-            iterate has not seen yet).  It enters the balance like ``(J'^k - J'^n)/dt``, so
-            the ledger balances with the actual J' only if it vanishes at convergence.
+            iterate has not seen yet; BDF2's history rate).  It enters the balance like
+            ``(J'^k - J'^n)/dt``, so the ledger balances with the actual J' only if it
+            vanishes at convergence.
 
         Returns
         -------
@@ -178,29 +166,27 @@ class SolventTransport:
         if not dt > 0:
             raise InputError(f"dt must be positive, got {dt!r}")
         Jp_iter = v.cell_values(Jp_iter, "Jp_iter")
-        Jp_old = self.Jp_old if Jp_old is None else v.cell_values(Jp_old, "Jp_old")
-        mu_k = self.mu if mu_iter is None else v.cell_values(mu_iter, "mu_iter").copy()
+        Jp_old = v.cell_values(Jp_old, "Jp_old")
+        mu_k = v.cell_values(mu_iter, "mu_iter").copy()
         cap = v.cell_values(cap, "cap")
         clipped = int(np.count_nonzero(cap < 0))
         cap = np.maximum(cap, 0.0)
-        a = cap / v.cell_values(J0, "J0") / dt
         M = self.mobility(J, Jp_iter, Cinv_p)
         div_k = self.op.divergence_integral(M, mu_k) / v.cell_measure
         s = div_k - (Jp_iter - Jp_old) / dt
         if extra_rate is not None:
             s = s - v.cell_values(extra_rate, "extra_rate")
-        self.inc.var.value = 0.0
-        base = self.inc.solve(M, a, s, where={"operator": "solvent", "dt": dt})
-        mu = mu_k + np.asarray(self.inc.var.value)
-        self.op.var.value = mu
+        # (c/J0) (dmu - 0)/dt - Div(M Grad dmu) = s, dmu = 0 on the bath
+        dmu, base = self.op.solve(M, 0.0, s, boundary=0.0, capacity=cap / self.J0, dt=dt, u_old=0.0,
+                                  where={"operator": "solvent", "dt": dt})
+        mu = mu_k + dmu
         info = SolventInfo(**vars(base))
         info.inflow = self.op.inflow(M, mu)
-        info.dmu = float(np.max(np.abs(mu - mu_k)))
+        info.dmu = float(np.max(np.abs(dmu)))
         info.clipped = clipped
-        self._pending = (dt, info.inflow)
         return mu, info
 
-    def boundary_flux(self, mu, J, Jp, Cinv_p) -> float:
+    def inflow(self, mu, J, Jp, Cinv_p) -> float:
         """Net solvent inflow rate through the bath faces for the given fields.
 
         Computed from the discrete operator's face fluxes (two-point + tangential), so it
@@ -221,34 +207,3 @@ class SolventTransport:
     def face_flux(self, mu, J, Jp, Cinv_p) -> np.ndarray:
         """Solvent flux out of each face (nfaces,), a -> b orientation (outward on the boundary)."""
         return self.op.face_flux(self.mobility(J, Jp, Cinv_p), mu)
-
-    # -- bookkeeping -------------------------------------------------------------------------
-    def accept(self, Jp_new, dt=None, inflow=None):
-        """Commit the step: ``Jp_new`` becomes ``J'^n``, the latest mu becomes ``mu^n``.
-
-        Parameters
-        ----------
-        Jp_new : ndarray (ncells,)
-            The converged J'.
-        dt, inflow : float, optional
-            Default: those of the last :meth:`solve`; added to :attr:`inflow_total`.
-        """
-        if dt is None or inflow is None:
-            if self._pending is None:
-                raise RuntimeError("accept() without a solve() since the last accept")
-            dt = self._pending[0] if dt is None else dt
-            inflow = self._pending[1] if inflow is None else inflow
-        self.inflow_total += float(dt) * float(inflow)
-        self.Jp_old = self.view.cell_values(Jp_new, "Jp_new").copy()
-        self.mu_old = self.mu
-        self._pending = None
-
-    def reject(self):
-        """Discard the iterations of the current step: mu returns to the accepted ``mu^n``."""
-        self.mu = self.mu_old
-        self._pending = None
-
-    def mass_error(self, Jp=None) -> float:
-        """``(content(J') - content0 - inflow_total) / content0``; 0 for exact conservation."""
-        Jp = self.Jp_old if Jp is None else Jp
-        return (self.content(Jp) - self.content0 - self.inflow_total) / self.content0
