@@ -67,7 +67,8 @@ def test_unknown_boundary_is_input_error():
         face_mask(fipy_mesh(m), m, "top")
 
 
-def test_axisymmetric_radial_conduction_is_second_order():
+@pytest.mark.parametrize("engine", ["scipy", "fipy"])
+def test_axisymmetric_radial_conduction_is_second_order(engine):
     """Thick cylinder r in [1, 2], walls at 0, unit source: -(1/r)(r T')' = 1.
 
     Exact: T = (1 - r^2)/4 + 3 ln(r) / (4 ln 2); the r-z mesh weighted by 2 pi r must
@@ -78,14 +79,14 @@ def test_axisymmetric_radial_conduction_is_second_order():
         m = skfem.MeshQuad.init_tensor(np.linspace(1, 2, n + 1), np.linspace(0, 0.5, 3))
         m = m.with_boundaries({"walls": lambda x: np.isclose(x[0], 1) | np.isclose(x[0], 2)})
         view = MeshView(m, axisymmetric=True)
-        op = FVOperator(view, ["walls"], 0.0, 0.0)
+        op = FVOperator(view, ["walls"], 0.0, engine=engine)
         K = np.eye(2)[:, :, None] * np.ones(view.ncells)
-        op.solve(K, np.zeros(view.ncells), np.ones(view.ncells))
+        u, _ = op.solve(K, np.zeros(view.ncells), np.ones(view.ncells))
         r = np.asarray(view.fv.cellCenters)[0]
         exact = (1 - r**2) / 4 + 3 * np.log(r) / (4 * np.log(2))
-        errs.append(np.max(np.abs(op.var.value - exact)))
+        errs.append(np.max(np.abs(u - exact)))
         # the weighted operator's wall flux balances the weighted source volume
-        np.testing.assert_allclose(-op.inflow(K), view.cell_measure.sum(), rtol=1e-10)
+        np.testing.assert_allclose(-op.inflow(K, u), view.cell_measure.sum(), rtol=1e-10)
     rates = np.log2(np.array(errs[:-1]) / errs[1:])
     assert errs[-1] < 3e-4
     np.testing.assert_allclose(rates, 2.0, atol=0.1)

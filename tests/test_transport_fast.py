@@ -1,4 +1,6 @@
-"""The scipy fast path of FVOperator is the same discrete system as the FiPy path."""
+"""The two transport engines (scipy re-assembly, FiPy's own terms) solve the same discrete system."""
+
+import warnings
 
 import numpy as np
 import pytest
@@ -41,29 +43,72 @@ def test_cell_volumes_are_exact_on_distorted_hexes():
 
 
 @pytest.mark.parametrize("dim, n, axisym", [(2, 7, False), (2, 6, True), (3, 4, False)])
-@pytest.mark.parametrize("solver", ["lu", "gmres"])
-def test_fast_path_equals_fipy_path(dim, n, axisym, solver):
+@pytest.mark.parametrize("solver", ["lu", "gmres-lu"])
+def test_scipy_engine_equals_fipy_engine(dim, n, axisym, solver):
+    """A transient + sink + sheared-tensor problem: the FiPy engine sweeps, the scipy one does not."""
     rng = np.random.default_rng(dim + n)
-    # in 3-D FiPy's cell volumes are only right for planar faces (see the next test), so the
-    # FiPy path is a reference there only on graded, unskewed grids
     m = _mesh(dim, n, 0.25, rng, planar=dim == 3)
-    assert np.allclose(np.asarray(MeshView(m).fv.cellVolumes), MeshView(m).cell_volumes, rtol=1e-12)
     v = MeshView(m, axisymmetric=axisym)
     nc = v.ncells
     A = rng.normal(size=(dim, dim, nc)) * 0.3
     K = np.einsum("ikc,jkc->ijc", A, A) + np.eye(dim)[:, :, None] * (1 + rng.random(nc))
-    a, s, u0 = rng.random(nc), rng.normal(size=nc), rng.normal(size=nc)
-    faces = ["xmax", "ymax"]
+    a, s, u_old, c = rng.random(nc), rng.normal(size=nc), rng.normal(size=nc), 1 + rng.random(nc)
     res = []
-    for fast in (False, True):
-        op = FVOperator(v, faces, 0.3, u0, fast=fast, tol=1e-13, max_sweeps=300, solver=solver)
-        grad = np.array(op._grad(u0))
-        flux = op.face_flux(K, u0)
-        op.var.value = u0
-        op.solve(K, a, s)
-        res.append((np.array(op.var.value), flux, grad, op.inflow(K)))
-    (u_r, q_r, g_r, i_r), (u_f, q_f, g_f, i_f) = res
-    np.testing.assert_allclose(g_f, g_r, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(q_f, q_r, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(u_f, u_r, rtol=0, atol=1e-10)
-    assert i_f == pytest.approx(i_r, abs=1e-10)
+    for engine in ("scipy", "fipy"):
+        op = FVOperator(v, ["xmax", "ymax"], 0.3, engine=engine, tol=1e-13, max_sweeps=300, solver=solver)
+        u, info = op.solve(K, a, s, capacity=c, dt=0.05, u_old=u_old)
+        res.append((u, op.face_flux(K, u), op.inflow(K, u), info))
+    (u_s, q_s, i_s, inf_s), (u_f, q_f, i_f, inf_f) = res
+    assert inf_s.sweeps == 1 and inf_f.sweeps > 2   # the FiPy engine really swept a deferred correction
+    np.testing.assert_allclose(u_f, u_s, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(q_f, q_s, rtol=0, atol=1e-11)
+    assert i_f == pytest.approx(i_s, abs=1e-11)
+    # and it is the problem posed: the discrete balance of every cell, from the face fluxes
+    op = FVOperator(v, ["xmax", "ymax"], 0.3)
+    V = v.cell_measure
+    balance = c * V * (u_s - u_old) / 0.05 + a * V * u_s - op.divergence_integral(K, u_s) - s * V
+    assert np.max(np.abs(balance)) < 1e-10 * np.max(np.abs(s * V))
+
+
+def test_our_gauss_gradient_is_fipys():
+    """The tangential flux uses the description's gradient; it must be FiPy's Gauss gradient."""
+    fp = pytest.importorskip("fipy")
+    rng = np.random.default_rng(5)
+    m = _mesh(2, 6, 0.25, rng)
+    v = MeshView(m)
+    op = FVOperator(v, ["xmax"], 0.7)
+    u = rng.normal(size=v.ncells)
+    var = fp.CellVariable(mesh=v.fv, value=u)
+    var.constrain(0.7, where=v.mask(["xmax"]))
+    np.testing.assert_allclose(op.grad(u), np.asarray(var.grad.value), rtol=0, atol=1e-12)
+
+
+def test_fipy_engine_carries_exact_volumes_on_nonplanar_hexes():
+    """On a distorted cube FiPy's own volumes are wrong (one negative); the engines still agree."""
+    from splitgel.mesh import box, distort
+
+    m = distort(box([0.5, 0.5, 0.5], [3, 3, 3]), 0.3, seed=0)
+    v = MeshView(m)
+    nc = v.ncells
+    assert np.min(np.asarray(v.fv.cellVolumes)) < 0
+    K = np.eye(3)[:, :, None] * np.linspace(1.0, 2.0, nc)
+    out = []
+    for engine in ("scipy", "fipy"):
+        op = FVOperator(v, ["xmax", "ymax"], 1.0, engine=engine, tol=1e-13)
+        out.append(op.solve(K, capacity=1.0, dt=0.01, u_old=np.zeros(nc))[0])
+    np.testing.assert_allclose(out[1], out[0], rtol=0, atol=1e-12)
+    assert 0.0 < out[0].min() and out[0].max() < 1.0    # heated from the bath, maximum principle
+
+
+def test_old_solver_names_warn_and_run_gmres_lu():
+    from splitgel.transport._fipy import solver_name
+
+    with pytest.warns(DeprecationWarning, match="gmres-lu"):
+        assert solver_name("pcg") == "gmres-lu"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert solver_name("gmres-lu") == "gmres-lu"
+    from splitgel.errors import InputError
+
+    with pytest.raises(InputError, match="unknown transport solver"):
+        solver_name("cg")

@@ -25,6 +25,13 @@ def test_slab_converges_to_series_at_second_order():
     np.testing.assert_allclose(rates, 2.0, atol=0.15)
 
 
+def test_slab_and_cube_same_error_on_both_engines():
+    for n, nt, dim in ((20, 8, 1), (4, 4, 3)):
+        e_s, e_f = (ts.run_case(n, nt, dim=dim, engine=e, solver="gmres-lu")[0] for e in ("scipy", "fipy"))
+        assert e_s > 1e-3   # a real discretisation error to compare
+        assert abs(e_f - e_s) < 1e-9 * e_s
+
+
 def test_cube_converges_to_product_series():
     errs = [ts.run_case(n, max(2, n * n // 8), dim=3)[0] for n in (4, 8)]
     assert errs[1] < errs[0] / 3
@@ -52,15 +59,14 @@ def test_cooling_never_overshoots_even_at_tiny_steps(dim, n):
     xs = [np.linspace(0, 1, n + 1)] * dim
     m = (skfem.MeshQuad if dim == 2 else skfem.MeshHex).init_tensor(*xs)
     m = m.with_boundaries({"xmax": lambda x: np.isclose(x[0], 1), "ymax": lambda x: np.isclose(x[1], 1)})
-    h = HeatTransport(m, 1.2e-8, WATER_AND_PNIPAM, 303.0, ["xmax", "ymax"], 283.0)
+    h = HeatTransport(m, 1.2e-8, WATER_AND_PNIPAM, ["xmax", "ymax"], 283.0)
     nc = h.view.ncells
     J = np.full(nc, _swollen_303())
     Jp = np.ones(nc)
     dt, lo, hi = 1e-8, np.inf, -np.inf
-    T_prev = h.T
+    T_prev = np.full(nc, 303.0)
     for _ in range(30):
-        T, info = h.step(dt, J, Jp, 1.0)
-        h.accept()
+        T, info = h.solve(dt, T_prev, J, Jp, 1.0)
         lo, hi = min(lo, T.min()), max(hi, T.max())
         assert np.all(T <= T_prev + 1e-9)  # cooling everywhere, never re-heating
         T_prev = T
@@ -69,33 +75,42 @@ def test_cooling_never_overshoots_even_at_tiny_steps(dim, n):
     assert T.min() < 284.0  # and it did cool down
 
 
-def test_energy_balance_and_picard_with_temperature_dependent_k():
+@pytest.mark.parametrize("engine", ["scipy", "fipy"])
+def test_energy_balance_and_picard_with_temperature_dependent_k(engine):
     m = skfem.MeshQuad.init_tensor(np.linspace(0, 1, 13), np.linspace(0, 1, 9))
     m = m.with_boundaries({"xmax": lambda x: np.isclose(x[0], 1)})
-    h = HeatTransport(m, 1.2e-8, WATER_AND_PNIPAM, 303.0, ["xmax"], 283.0, tol=1e-13)
+    h = HeatTransport(m, 1.2e-8, WATER_AND_PNIPAM, ["xmax"], 283.0, tol=1e-13, engine=engine)
     nc = h.view.ncells
     rng = np.random.default_rng(0)
     J = 8.0 + rng.random(nc)          # phi varies cell to cell
     Jp = 1.0 + 0.1 * rng.random(nc)
+    T_old = np.full(nc, 303.0)
     for dt in (1e-4, 1e-3, 1e-2):
-        E0 = h.energy(J, Jp, h.T_old)
-        T, info = h.step(dt, J, Jp, 1.0)
+        E0 = h.energy(J, Jp, T_old)
+        T, info = h.solve(dt, T_old, J, Jp, 1.0)
         assert info.picard >= 2 and info.dT < 1e-9
         dE = h.energy(J, Jp, T) - E0
         assert dE < 0
         assert abs(dE - dt * info.inflow) < 1e-9 * abs(dE)
-        h.accept()
+        T_old = T
 
 
-def test_reject_restores_and_length_scale_cancels():
-    """Same mesh-unit problem on a mesh 1000x larger in mesh units with t scaled by 1e6."""
+def test_a_step_depends_on_its_arguments_alone_and_length_scale_cancels():
+    """Same mesh-unit problem on a mesh 1000x larger in mesh units with t scaled by 1e6.
+
+    A second solve from the same arguments, after a solve from another T_old (which
+    leaves a kept LU behind), repeats the first bit for bit: resume depends on it.
+    """
     out = []
     for s in (1.0, 1000.0):
         m = skfem.MeshQuad.init_tensor(np.linspace(0, s, 9), np.linspace(0, s / 8, 2))
         m = m.with_boundaries({"xmax": lambda x, s=s: np.isclose(x[0], s)})
-        h = HeatTransport(m, 1.2e-8, ts.phases(), 303.0, ["xmax"], 283.0)
-        T, _ = h.step(0.01 * s**2, np.full(8, 2.0), np.ones(8), 1.0)
+        h = HeatTransport(m, 1.2e-8, WATER_AND_PNIPAM, ["xmax"], 283.0)
+        args = (0.01 * s**2, np.full(8, 303.0), np.full(8, 2.0), np.ones(8), 1.0)
+        T, _ = h.solve(*args)
+        h.solve(args[0], np.linspace(290.0, 300.0, 8), *args[2:])
+        h.forget_factorizations()
+        np.testing.assert_array_equal(h.solve(*args)[0], T)
         out.append(T)
-        h.reject()
-        np.testing.assert_array_equal(h.T, 303.0)
+    assert out[0].min() < 300.0   # it did conduct
     np.testing.assert_allclose(out[0], out[1], rtol=1e-12)

@@ -31,7 +31,7 @@ def test_mms_on_skewed_quads_converges_only_with_the_correction(family):
 
 
 @pytest.mark.parametrize("tensor", [False, True])
-def test_fast_path_equals_fipy_path_on_skewed_cells(family, tensor):
+def test_scipy_engine_equals_fipy_engine_on_skewed_cells(family, tensor):
     m = family[1].with_boundaries({"bath": lambda x: np.isclose(x[0], 1.0) | np.isclose(x[1], 0.0)})
     rng = np.random.default_rng(3)
     v = MeshView(m)
@@ -43,14 +43,12 @@ def test_fast_path_equals_fipy_path_on_skewed_cells(family, tensor):
         K = np.eye(2)[:, :, None] * (1 + rng.random(nc))
     a, s, u0 = rng.random(nc), rng.normal(size=nc), rng.normal(size=nc)
     res = []
-    for fast in (False, True):
-        op = FVOperator(v, ["bath"], 0.3, u0, fast=fast, tol=1e-13, max_sweeps=300, nonorthogonal=True)
-        flux = op.face_flux(K, u0)
-        op.var.value = u0
-        info = op.solve(K, a, s)
-        res.append((np.array(op.var.value), flux, op.inflow(K), info.sweeps))
-    (u_r, q_r, i_r, sweeps), (u_f, q_f, i_f, _) = res
-    assert sweeps > 2  # the FiPy path really swept a deferred correction
-    np.testing.assert_allclose(q_f, q_r, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(u_f, u_r, rtol=0, atol=1e-10)
-    assert i_f == pytest.approx(i_r, abs=1e-10)
+    for engine in ("scipy", "fipy"):
+        op = FVOperator(v, ["bath"], 0.3, engine=engine, tol=1e-13, max_sweeps=300, nonorthogonal=True)
+        u, info = op.solve(K, a, s, u0=u0)
+        res.append((u, op.face_flux(K, u), op.inflow(K, u), info.sweeps))
+    (u_s, q_s, i_s, _), (u_f, q_f, i_f, sweeps) = res
+    assert sweeps > 2  # the FiPy engine really swept a deferred correction
+    np.testing.assert_allclose(q_f, q_s, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(u_f, u_s, rtol=0, atol=1e-10)
+    assert i_f == pytest.approx(i_s, abs=1e-10)

@@ -33,6 +33,14 @@ def test_manufactured_solution_second_order(dim, ns, tensor):
     np.testing.assert_allclose(rates, 2.0, atol=0.1)
 
 
+@pytest.mark.parametrize("dim, n", [(2, 16), (3, 8)])
+def test_manufactured_solution_same_on_both_engines(dim, n):
+    """The FiPy engine sweeps the tangential flux of the tensor case; the scipy one solves it at once."""
+    (e_s, i_s), (e_f, i_f) = (mms_error(n, dim, True, engine=e) for e in ("scipy", "fipy"))
+    assert i_s.sweeps == 1 and i_f.sweeps > 2
+    assert abs(e_f - e_s) < 1e-9 * e_s
+
+
 def _J_free(mu, T, gel, J):
     """Free-swelling local equilibrium J(mu) (paper Eq. 54, docs/model.md section 5) by Newton with law.capacity."""
     J = np.array(J, dtype=float)
@@ -44,8 +52,9 @@ def _J_free(mu, T, gel, J):
     return J
 
 
+@pytest.mark.parametrize("engine", ["scipy", "fipy"])
 @pytest.mark.parametrize("dim, n", [(2, 8), (3, 4)])
-def test_fixed_stress_loop_conserves_solvent_and_relaxes(dim, n):
+def test_fixed_stress_loop_conserves_solvent_and_relaxes(dim, n, engine):
     """Mechanics replaced by the exact local relation J = J(mu) (free swelling, Ibar = 3).
 
     The 303 K gel (stretch 2.200703) sits in 283 K water: its mu jumps to -0.0160537 and
@@ -59,18 +68,21 @@ def test_fixed_stress_loop_conserves_solvent_and_relaxes(dim, n):
     mu0 = float(law.local_mu(J0, 3.0, 0.0, T, gel))
     assert mu0 == pytest.approx(-0.0160537, abs=1e-6)
     bath = ["xmax", "ymax"] + (["zmax"] if dim == 3 else [])
-    st = SolventTransport(m, bath, 0.0, mu0)
+    st = SolventTransport(m, bath, 0.0, J0=J0, engine=engine)
     nc = st.view.ncells
     J = np.full(nc, J0)
     Jp = J / J0
-    dt, t = 1e-3, 0.0
+    mu_n = np.full(nc, mu0)
+    content0 = st.content(Jp)
+    dt, t, booked = 1e-3, 0.0, 0.0
     worst = 0.0
-    while t < 1000.0:
+    while t < (1000.0 if engine == "scipy" else 10.0):
         Jp_n = Jp.copy()
+        mu_k = mu_n
         for k in range(60):  # noqa: B007 (k is read after the loop)
             Cinv = np.eye(dim)[:, :, None] * Jp ** (-2.0 / 3.0)
-            mu, info = st.solve(dt, Jp, None, J, Cinv, law.capacity(J, 3.0, T, gel), J0, st.mu)
-            Jp_k = Jp
+            mu, info = st.solve(dt, mu_k, Jp, Jp_n, J, Cinv, law.capacity(J, 3.0, T, gel))
+            Jp_k, mu_k = Jp, mu
             J = _J_free(mu, T, gel, J)
             Jp = J / J0
             if info.dmu < 1e-14:
@@ -78,17 +90,19 @@ def test_fixed_stress_loop_conserves_solvent_and_relaxes(dim, n):
         assert k < 59
         change = st.content(Jp_k) - st.content(Jp_n)
         worst = max(worst, abs(change - dt * info.inflow))
-        st.accept(Jp_k)
-        Jp = Jp_k
+        booked += dt * info.inflow
+        Jp, mu_n = Jp_k, mu_k
         J = Jp * J0
         t += dt
         dt = min(dt * 2.0, 100.0)
-    swelling = st.content(Jp) - st.content0
-    assert swelling > 0.5 * st.content0     # the gel took up a lot of solvent
+    swelling = st.content(Jp) - content0
+    assert swelling > (0.5 if engine == "scipy" else 0.02) * content0     # the gel took up a lot of solvent
     # every step's balance and the ledger, relative to the solvent taken up
     assert worst < 1e-10 * swelling
-    assert abs(st.mass_error()) * st.content0 < 1e-10 * swelling
-    assert np.max(np.abs(st.mu)) < 1e-5          # relaxed to the bath
+    assert abs(swelling - booked) < 1e-10 * swelling
+    if engine == "fipy":
+        return  # a shorter run (FiPy's assembly per solve): balances only
+    assert np.max(np.abs(mu_n)) < 1e-5          # relaxed to the bath
     J_bath = float(_J_free(0.0, T, gel, 3.067311**3))
     np.testing.assert_allclose(J, J_bath, rtol=1e-3)
     assert J_bath ** (1 / 3) == pytest.approx(3.067311, abs=1e-6)
@@ -96,7 +110,7 @@ def test_fixed_stress_loop_conserves_solvent_and_relaxes(dim, n):
 
 def test_closed_faces_carry_no_flux_with_sheared_tensor():
     m = _box(5, 3)
-    st = SolventTransport(m, [], 0.0, 0.0)  # sealed everywhere
+    st = SolventTransport(m, [], 0.0)  # sealed everywhere
     rng = np.random.default_rng(1)
     nc = st.view.ncells
     A = rng.normal(size=(3, 3, nc)) * 0.3 + np.eye(3)[:, :, None]
@@ -109,18 +123,28 @@ def test_closed_faces_carry_no_flux_with_sheared_tensor():
     assert abs(div.sum()) < 1e-12 * np.abs(div).sum()
 
 
-def test_extra_rate_enters_like_a_J_change_and_solvers_agree():
+def test_extra_rate_enters_like_a_J_change_and_solvers_and_engines_agree():
     m = _box(6, 2)
     nc = 36
     rng = np.random.default_rng(2)
     rate = rng.normal(size=nc) * 1e-2
     cap = np.full(nc, 0.5)
-    args = dict(J=np.full(nc, 2.5), Cinv_p=1.0, cap=cap, J0=2.0, mu_iter=np.zeros(nc))
+    args = dict(mu_iter=np.zeros(nc), J=np.full(nc, 2.5), Cinv_p=1.0, cap=cap)
     ref = None
-    for solver in ("lu", "pcg", "gmres"):
-        st = SolventTransport(m, ["xmax"], 0.0, 0.0, solver=solver, tol=1e-12)
-        mu1, _ = st.solve(0.1, np.ones(nc) + 0.1 * rate, np.ones(nc), **args)
-        mu2, _ = st.solve(0.1, np.ones(nc) + 0.1 * rate, np.ones(nc) + 0.1 * rate, extra_rate=rate, **args)
-        np.testing.assert_allclose(mu1, mu2, atol=1e-13)
-        ref = mu1 if ref is None else ref
-        np.testing.assert_allclose(mu1, ref, rtol=1e-8, atol=1e-12)
+    for engine in ("scipy", "fipy"):
+        for solver in ("lu", "gmres-lu"):
+            st = SolventTransport(m, ["xmax"], 0.0, J0=2.0, engine=engine, solver=solver, tol=1e-12)
+            mu1, _ = st.solve(0.1, Jp_iter=np.ones(nc) + 0.1 * rate, Jp_old=np.ones(nc), **args)
+            mu2, _ = st.solve(0.1, Jp_iter=np.ones(nc) + 0.1 * rate, Jp_old=np.ones(nc) + 0.1 * rate,
+                              extra_rate=rate, **args)
+            np.testing.assert_allclose(mu1, mu2, atol=1e-13)
+            ref = mu1 if ref is None else ref
+            np.testing.assert_allclose(mu1, ref, rtol=1e-8, atol=1e-12)
+    assert np.max(np.abs(ref)) > 1e-4   # the rate did move mu (5.4e-4), far above the tolerances
+
+
+def test_pcg_still_runs_with_a_deprecation_warning():
+    m = _box(4, 2)
+    with pytest.warns(DeprecationWarning, match="gmres-lu"):
+        st = SolventTransport(m, ["xmax"], 0.0, solver="pcg")
+    assert st.op.engine.solver == "gmres-lu"

@@ -14,9 +14,10 @@ from pathlib import Path
 import numpy as np
 
 NAME = "bench_transport"
-DESCRIPTION = "wall time per transport step, 16^3 and 32^3 hexes, FiPy solvers LU / PCG / GMRES"
+DESCRIPTION = "wall time per transport step, 16^3 and 32^3 hexes, engines scipy / fipy, solvers lu / gmres-lu"
 
-SOLVERS = ("lu", "pcg", "gmres")
+SOLVERS = ("lu", "gmres-lu")
+ENGINES = ("scipy", "fipy")
 
 
 def _cube(n):
@@ -39,13 +40,13 @@ def _state():
     return gel, float(J), mu
 
 
-def time_solvent(n, solver, sheared=False, repeats=3):
+def time_solvent(n, solver, sheared=False, repeats=3, engine="scipy"):
     from splitgel.material import law
     from splitgel.transport import SolventTransport
 
     gel, J0, mu0 = _state()
     m = _cube(n)
-    st = SolventTransport(m, ["xmax", "ymax", "zmax"], 0.0, mu0, solver=solver, tol=1e-10)
+    st = SolventTransport(m, ["xmax", "ymax", "zmax"], 0.0, J0=J0, solver=solver, tol=1e-10, engine=engine)
     nc = st.view.ncells
     J = np.full(nc, J0)
     Cinv = np.eye(3)[:, :, None] * np.ones(nc)
@@ -55,25 +56,24 @@ def time_solvent(n, solver, sheared=False, repeats=3):
     times, info = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        _, info = st.solve(1e-3, np.ones(nc), np.ones(nc), J, Cinv, cap, J0, np.full(nc, mu0))
+        _, info = st.solve(1e-3, np.full(nc, mu0), np.ones(nc), np.ones(nc), J, Cinv, cap)
         times.append(time.perf_counter() - t0)
     return float(np.median(times)), info
 
 
-def time_heat(n, solver, repeats=3):
+def time_heat(n, solver, repeats=3, engine="scipy"):
     from splitgel.material.thermal import WATER_AND_PNIPAM
     from splitgel.transport import HeatTransport
 
     _, J0, _ = _state()
     m = _cube(n)
-    h = HeatTransport(m, 1.2e-8, WATER_AND_PNIPAM, 303.0, ["xmax", "ymax", "zmax"], 283.0,
-                      solver=solver, tol=1e-10)
+    h = HeatTransport(m, 1.2e-8, WATER_AND_PNIPAM, ["xmax", "ymax", "zmax"], 283.0,
+                      solver=solver, tol=1e-10, engine=engine)
     nc = h.view.ncells
     times, info = [], None
     for _ in range(repeats):
-        h.reject()  # every repeat starts cold from the accepted T (no warm Picard start)
         t0 = time.perf_counter()
-        _, info = h.step(1e-3, np.full(nc, J0), np.ones(nc), 1.0)
+        _, info = h.solve(1e-3, np.full(nc, 303.0), np.full(nc, J0), np.ones(nc), 1.0)
         times.append(time.perf_counter() - t0)
     return float(np.median(times)), info
 
@@ -84,24 +84,26 @@ def run(out: Path, quick: bool = False):
     sizes = (16,) if quick else (16, 32)
     rows = []
     for n in sizes:
-        for solver in SOLVERS:
-            for op in ("solvent", "solvent sheared", "heat"):
-                if op == "heat":
-                    t, info = time_heat(n, solver, repeats=1 if n > 16 else 3)
-                else:
-                    t, info = time_solvent(n, solver, sheared=(op == "solvent sheared"),
-                                           repeats=1 if n > 16 else 3)
-                rows.append({"cells": n**3, "operator": op, "solver": solver, "time_per_step_s": t,
-                             "sweeps": info.sweeps, "picard": getattr(info, "picard", 1),
-                             "linear_iterations": info.linear_iterations})
+        for engine in ENGINES:
+            for solver in SOLVERS:
+                for op in ("solvent", "solvent sheared", "heat"):
+                    if op == "heat":
+                        t, info = time_heat(n, solver, repeats=1 if n > 16 else 3, engine=engine)
+                    else:
+                        t, info = time_solvent(n, solver, sheared=(op == "solvent sheared"),
+                                               repeats=1 if n > 16 else 3, engine=engine)
+                    rows.append({"cells": n**3, "operator": op, "engine": engine, "solver": solver,
+                                 "time_per_step_s": t, "sweeps": info.sweeps,
+                                 "picard": getattr(info, "picard", 1),
+                                 "linear_iterations": info.linear_iterations})
     best = {}
     for r in rows:
         k = (r["cells"], r["operator"])
         if k not in best or r["time_per_step_s"] < best[k]["time_per_step_s"]:
             best[k] = r
-    summary = ("Median wall time of one transport step (FiPy scipy suite, tolerance 1e-10 on the RHS "
-               "norm; PCG with Jacobi, GMRES with ILU). Fastest: "
-               + "; ".join(f"{c} cells {op}: {r['solver']} {r['time_per_step_s']:.3f} s"
+    summary = ("Median wall time of one transport step from a cold start (tolerance 1e-10 on the RHS "
+               "norm; gmres-lu factorises on its first solve). Fastest: "
+               + "; ".join(f"{c} cells {op}: {r['engine']} {r['solver']} {r['time_per_step_s']:.3f} s"
                            for (c, op), r in sorted(best.items())) + ".")
     return Report(NAME, rows, summary, True)
 

@@ -71,17 +71,18 @@ def skewed(level, dim, h=0.2):
     return m.with_boundaries({"all": m.boundary_facets()})
 
 
-def mms_error(n, dim, tensor, solver="lu", mesh=None, nonorthogonal=False):
+def mms_error(n, dim, tensor, solver="lu", mesh=None, nonorthogonal=False, engine="scipy"):
     """L2 (volume-weighted, cell-centre) error of the manufactured solution; and the info.
 
     ``mesh`` (any unit square/cube quad/hex mesh whose boundaries cover its boundary)
     replaces the n^dim :func:`box`; ``nonorthogonal`` switches the transport's
-    non-orthogonal correction on.
+    non-orthogonal correction on; ``engine`` is the transport engine.
     """
     from splitgel.transport import SolventTransport
 
     m = box(n, dim) if mesh is None else mesh
-    st = SolventTransport(m, list(m.boundaries), 0.0, 0.0, solver=solver, nonorthogonal=nonorthogonal)
+    st = SolventTransport(m, list(m.boundaries), 0.0, J0=1.0, solver=solver, nonorthogonal=nonorthogonal,
+                          engine=engine)
     x = np.asarray(st.view.fv.cellCenters)
     K = K0[:dim, :dim] if tensor else np.eye(dim)
     s, c = np.sin(np.pi * x), np.cos(np.pi * x)
@@ -98,8 +99,8 @@ def mms_error(n, dim, tensor, solver="lu", mesh=None, nonorthogonal=False):
     dt = 1e-3
     Jp = 1.0 + dt * div
     Cinv = 2.0 * K[:, :, None] * (w / Jp)[None, None, :]
-    mu, info = st.solve(dt, Jp_iter=Jp, Jp_old=np.ones(nc), J=np.full(nc, 2.0), Cinv_p=Cinv,
-                        cap=np.zeros(nc), J0=1.0, mu_iter=np.zeros(nc))
+    mu, info = st.solve(dt, mu_iter=np.zeros(nc), Jp_iter=Jp, Jp_old=np.ones(nc), J=np.full(nc, 2.0),
+                        Cinv_p=Cinv, cap=np.zeros(nc))
     V = st.cell_measure
     return float(np.sqrt(np.sum(V * (mu - u) ** 2) / V.sum())), info
 

@@ -57,23 +57,24 @@ def _mesh(n, dim):
                               for d, c in enumerate("xyz")})
 
 
-def run_case(n, nt, dim=1, solver="lu", t_end=T_END):
+def run_case(n, nt, dim=1, solver="lu", t_end=T_END, engine="scipy"):
     """March the heat operator ``nt`` equal steps to ``t_end``; return (max error K, wall s).
 
-    ``dim=1``: slab (one row of quads); ``dim=3``: eighth cube of n^3 hexes.
+    ``dim=1``: slab (one row of quads); ``dim=3``: eighth cube of n^3 hexes; ``engine``
+    the transport engine.
     """
     from splitgel.transport import HeatTransport
 
     m = _mesh(n, dim)
     bath = ["xmax"] if dim == 1 else ["xmax", "ymax", "zmax"]
     t0 = time.perf_counter()
-    h = HeatTransport(m, GEL_D, phases(), T0, bath, TB, solver=solver)
+    h = HeatTransport(m, GEL_D, phases(), bath, TB, solver=solver, engine=engine)
     nc = h.view.ncells
     J, Jp = np.full(nc, J_CONST), np.ones(nc)
     dt = t_end / nt
+    T = np.full(nc, T0)
     for _ in range(nt):
-        h.step(dt, J, Jp, 1.0)
-        h.accept()
+        T, _ = h.solve(dt, T, J, Jp, 1.0)
     wall = time.perf_counter() - t0
     c = np.asarray(h.view.fv.cellCenters)
     a = alpha_bar()
@@ -81,7 +82,7 @@ def run_case(n, nt, dim=1, solver="lu", t_end=T_END):
     if dim == 3:
         S = S * slab_series(c[1], t_end, a) * slab_series(c[2], t_end, a)
     exact = TB + (T0 - TB) * S
-    return float(np.max(np.abs(h.T - exact))), wall
+    return float(np.max(np.abs(T - exact))), wall
 
 
 def run(out: Path, quick: bool = False):
