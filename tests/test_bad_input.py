@@ -199,8 +199,10 @@ def test_bad_mesh_file_contents_exit_2(tmp_path, capsys, points, cells, match):
     (["scene.length_m=1e300", "material.D=1e-300"], "tbar"),
     (["time.end=1e308", "scene.length_m=1e10"], "time.end"),
     (["solver.memory_limit_gb=-1"], "solver.memory_limit_gb"),
+    (['solver.transport_engine="petsc"'], "solver.transport_engine must be one of scipy, fipy"),
+    (['solver.transport="cg"'], "solver.transport must be one of lu, gmres-lu"),
 ], ids=["newton_rtol<0", "transport_tol<0", "newton_rtol=0", "subnormal D", "smallest D", "huge L^2/D",
-        "t_s overflow", "negative memory limit"])
+        "t_s overflow", "negative memory limit", "unknown engine", "unknown transport solver"])
 def test_bad_tolerances_and_derived_quantities_exit_2(tmp_path, capsys, sets, match):
     code, err = cli(capsys, M1, tmp_path / "run", *sets)
     assert_one_clean_line(code, err, match)

@@ -104,3 +104,17 @@ def test_random_documents_give_clean_errors_or_valid_scenes(doc):
         assert "\n" not in str(exc) and str(exc)
         return
     assert s["material"]["Nv"] > 0 and math.isfinite(s["material"]["Nv"])
+
+
+def test_old_transport_solver_name_is_logged_and_replaced_by_the_honest_one(caplog):
+    """"pcg" ran GMRES with a kept LU: a scene file may still say so, with a logged warning."""
+    transient = {"scene": {"physics": ["mechanics", "diffusion"]}, "bath": {"faces": ["xmax"], "T": 283.0}}
+    with caplog.at_level("WARNING", logger="splitgel.scene.loader"):
+        s = resolve(transient, ['solver.transport="pcg"'])
+    assert s["solver"]["transport"] == "gmres-lu"
+    assert any("deprecated" in r.getMessage() and "gmres-lu" in r.getMessage() for r in caplog.records)
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="splitgel.scene.loader"):
+        s = resolve(transient)
+    assert (s["solver"]["transport"], s["solver"]["transport_engine"]) == ("gmres-lu", "scipy")
+    assert not caplog.records

@@ -17,7 +17,8 @@ compared with :mod:`layer_reference` at 400 cells, run to equilibrium:
 Refinements: (a) mesh, N = 8 ... 64 cells through the thickness, Q2 and Q1;
 (b) time step, ``time.max_change`` (with ``time.dt_max``); (c) one-pass
 staggering (``time.iterations = 1``) against converged fixed-stress
-(``iterations = 30``, ``tol = 1e-8``).  ``error`` = ``err_t90``.
+(``iterations = 30``, ``tol = 1e-8``); (d) the fipy transport engine (FiPy's own terms)
+against the scipy one on the same run.  ``error`` = ``err_t90``.
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ import numpy as np
 
 NAME = "layer_vs_reference"
 DESCRIPTION = ("constrained layer, methods 1 and 2: FEM thickness history and 50/90/99 % times against the "
-               "1-D method-of-lines reference, under mesh, time-step and staggering refinement")
+               "1-D method-of-lines reference, under mesh, time-step and staggering refinement, and on both "
+               "transport engines")
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = {"method1": ROOT / "studies" / "layer_method1.toml", "method2": ROOT / "studies" / "layer_method2.toml"}
@@ -41,6 +43,9 @@ FRACTIONS = (0.5, 0.9, 0.99)
 #: t_end by rounding for other values (e.g. 200) and solve_ivp then refuses it
 REF_T_END = {"method1": 10000.0, "method2": 10.0}
 REF_CELLS = 400
+#: the two transport engines solve the same system: their fraction times must agree to this
+#: (relative; round-off can flip an adaptive step decision, so not to round-off)
+ENGINE_TOL = 1e-4
 
 _ref_cache: dict = {}
 
@@ -107,7 +112,8 @@ def history_error(t_fem, h_fem, ref) -> float:
 
 
 def run_case(method: str, N: int, order: int = 2, max_change: float = 0.05, iterations: int = 30,
-             dt_max: float | None = None, tol: float = 1e-8, extra=(), workdir=None, series: str = "") -> dict:
+             dt_max: float | None = None, tol: float = 1e-8, extra=(), workdir=None, series: str = "",
+             engine: str = "scipy") -> dict:
     """Run one scene variant in-process and compare it with the reference; one report row."""
     from splitgel.run import run_scene
     from splitgel.run.figures import read_history
@@ -115,7 +121,7 @@ def run_case(method: str, N: int, order: int = 2, max_change: float = 0.05, iter
 
     over = [f"mesh.cells=[1, {N}]", f"mesh.order={order}", f"time.max_change={max_change}",
             f"time.iterations={iterations}", f"time.tol={tol}", "output.xdmf=false", "output.figures=false",
-            "output.checkpoint_every=0"]
+            "output.checkpoint_every=0", f'solver.transport_engine="{engine}"']
     if dt_max is not None:
         over.append(f"time.dt_max={dt_max}")
     over += list(extra)
@@ -124,7 +130,7 @@ def run_case(method: str, N: int, order: int = 2, max_change: float = 0.05, iter
     if workdir is None:
         tmp = tempfile.TemporaryDirectory()
         workdir = tmp.name
-    out = Path(workdir) / f"{method}_N{N}_Q{order}_c{max_change}_i{iterations}_d{dt_max}"
+    out = Path(workdir) / f"{method}_N{N}_Q{order}_c{max_change}_i{iterations}_d{dt_max}_{engine}"
     t0 = time.perf_counter()
     summary = run_scene(scene, out, quiet=True)
     wall = time.perf_counter() - t0
@@ -135,7 +141,7 @@ def run_case(method: str, N: int, order: int = 2, max_change: float = 0.05, iter
     t_ref = [fraction_time(ref.t, ref.thickness, f, h_final) for f in FRACTIONS]
     t_fem = [fraction_time(h["tbar"], h["volume_ratio"], f, h_final) for f in FRACTIONS]
     errs = [tf / tr - 1.0 for tf, tr in zip(t_fem, t_ref)]
-    row = {"series": series or f"{method} Q{order}", "method": method, "N": N, "order": order,
+    row = {"series": series or f"{method} Q{order}", "method": method, "engine": engine, "N": N, "order": order,
            "max_change": max_change, "dt_max": scene["time"]["dt_max"], "iterations": iterations,
            "t50": t_fem[0], "t90": t_fem[1], "t99": t_fem[2],
            "err_t50": errs[0], "err_t90": errs[1], "err_t99": errs[2],
@@ -158,7 +164,9 @@ def _plan(quick: bool):
                 ("method1", "method1 one-pass", dict(N=4, iterations=1, **q1)),
                 ("method2", "method2 Q2 h-refinement", dict(N=2, max_change=0.02, **q2)),
                 ("method2", "method2 Q2 h-refinement", dict(N=4, max_change=0.02, **q2)),
-                ("method2", "method2 one-pass", dict(N=4, max_change=0.02, iterations=1))]
+                ("method2", "method2 one-pass", dict(N=4, max_change=0.02, iterations=1)),
+                ("method1", "method1 fipy engine", dict(N=4, engine="fipy", **q1)),
+                ("method2", "method2 fipy engine", dict(N=4, max_change=0.02, engine="fipy", **q2))]
     # full plan: ~30 min on 2 cores.  Measured: the time-step error dominates (first-order
     # backward Euler): method 1, N = 8 Q2: err_t90 5.75 % (max_change 0.05, dt_max 5),
     # 2.63 % (0.01, 5), 1.36 % (0.01, 1), 1.01 % (0.004, 1); N = 16, (0.004, 1): 0.81 %.
@@ -173,7 +181,20 @@ def _plan(quick: bool):
         for c in (0.05, 0.02, 0.01):
             plan.append((m, f"{m} one-pass dt-refinement", dict(N=16, max_change=c, iterations=1, **fine)))
         plan.append((m, f"{m} finest", dict(N=32, max_change=0.004, **fine)))
+        plan.append((m, f"{m} fipy engine", dict(N=16, max_change=0.01, engine="fipy", **fine)))
     return plan
+
+
+def engine_agreement(rows) -> float:
+    """Largest relative difference of t50/t90/t99 between a fipy-engine row and its scipy twin."""
+    keys = ("method", "N", "order", "max_change", "dt_max", "iterations")
+    worst = 0.0
+    for r in rows:
+        if r["engine"] != "fipy":
+            continue
+        twin = next(q for q in rows if q["engine"] == "scipy" and all(q[k] == r[k] for k in keys))
+        worst = max(worst, max(abs(r[t] / twin[t] - 1.0) for t in ("t50", "t90", "t99")))
+    return worst
 
 
 def _figure(rows, out: Path) -> str:
@@ -222,7 +243,9 @@ def run(out, quick: bool = False):
             fs = [max((r for r in rows if r["method"] == m and r["iterations"] > 1 and r["order"] == 2),
                       key=lambda r: (r["N"], -r["max_change"]))]
         finest[m] = fs[0]
+    agree = engine_agreement(rows)
     passed = all(abs(finest[m]["err_t90"]) < 0.01 and finest[m]["status"] == "ok" for m in finest)
+    passed = passed and agree < ENGINE_TOL
     ref1, hf = reference("method1")
     ref2, _ = reference("method2")
     t90_1 = fraction_time(ref1.t, ref1.thickness, 0.9, hf)
@@ -236,7 +259,8 @@ def run(out, quick: bool = False):
         + " ".join(f"Finest {m} (N = {r['N']}, Q{r['order']}, max_change = {r['max_change']}): err_t90 = "
                    f"{r['err_t90']:.2e}, err_t99 = {r['err_t99']:.2e}, err_history = {r['err_history']:.2e}."
                    for m, r in finest.items())
-        + " Pass: both finest err_t90 < 1 %.")
+        + f" The fipy engine (FiPy's own terms) against the scipy engine on the same runs: t50/t90/t99 within "
+        f"{agree:.1e} (relative). Pass: both finest err_t90 < 1 % and the engines within {ENGINE_TOL:g}.")
     for r in rows:
         r.pop("_history", None)
     return Report(NAME, rows, summary=summary, passed=passed, extra_figures=[fig])

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 NAME = "transport_mms"
-DESCRIPTION = "solvent operator manufactured solutions: L2 error rate and error vs run time (quad/hex, scalar/tensor)"
+DESCRIPTION = ("solvent operator manufactured solutions: L2 error rate and error vs run time (quad/hex, "
+               "scalar/tensor), on the scipy and the fipy engine")
 
 K0 = np.array([[2.0, 0.5, 0.3], [0.5, 1.0, 0.2], [0.3, 0.2, 1.5]])
 
@@ -125,13 +126,33 @@ def run(out: Path, quick: bool = False):
                              "sweeps": info.sweeps, "wall_time_s": wall})
             rates[label] = np.log2(np.array(errs[:-1]) / errs[1:])
     ok = all(abs(r[-1] - 2.0) < 0.1 for r in rates.values())
+    agree = _engine_series(rows, sizes)
+    ok = ok and agree < 1e-8
     skew = _skewed_series(rows, 3 if quick else 5)
     summary = ("L2 error of the cell-centred solvent operator against manufactured solutions; "
                "observed rates (last refinement should be within 0.1 of 2): "
                + "; ".join(f"{k}: {np.round(v, 3).tolist()}" for k, v in rates.items())
-               + ". The tensor case sweeps the explicit tangential flux to 1e-12 "
-               "(one LU factorisation reused across sweeps). " + skew)
+               + ". The scipy engine solves the tensor case's tangential flux implicitly; the fipy engine "
+               "(FiPy's own terms) sweeps it to 1e-12 as an explicit source: largest relative difference of "
+               f"their errors {agree:.1e} (pass: < 1e-8). " + skew)
     return Report(NAME, rows, summary, bool(ok))
+
+
+def _engine_series(rows, sizes) -> float:
+    """Rows of the fipy engine on the three coarser sizes of each series; largest relative error difference."""
+    worst = 0.0
+    for dim, ns in sizes.items():
+        for tensor in (False, True):
+            label = f"{'quad' if dim == 2 else 'hex'} {'tensor' if tensor else 'scalar'} fipy engine"
+            for n in ns[:3]:
+                t0 = time.perf_counter()
+                e, info = mms_error(n, dim, tensor, engine="fipy")
+                ref = next(r["error"] for r in rows if r["cells"] == n**dim
+                           and r["series"] == label.replace(" fipy engine", ""))
+                worst = max(worst, abs(e - ref) / ref)
+                rows.append({"series": label, "cells": n**dim, "error": e, "rate": float("nan"),
+                             "sweeps": info.sweeps, "wall_time_s": time.perf_counter() - t0})
+    return worst
 
 
 def _skewed_series(rows, levels):
