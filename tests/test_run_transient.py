@@ -152,3 +152,30 @@ def test_a_non_finite_state_is_a_numerical_failure_before_its_row(tmp_path, monk
     assert s["status"] == "failed" and "non-finite volume_ratio" in s["message"]
     h = read_history(tmp_path / "history.csv")
     assert len(h["tbar"]) == 3 and np.all(np.isfinite(h["volume_ratio"]))
+
+
+def test_both_processes_cube_same_on_both_transport_engines(tmp_path):
+    """solver.transport_engine = "fipy" runs FiPy's own terms; the coupled run must not notice.
+
+    The engines agree to round-off in a solve; in a run the loops stop at their
+    tolerances (time.tol), so the step controller sees errors that differ at that level
+    and the steps differ at that level (measured: 9.4e-6 at most on tbar, 5.5e-9 on the
+    final swelling, 3.3e-8 K on the centre temperature, which has fallen 4.3 K): a real
+    difference between the engines would be far larger.
+    """
+    hist = {}
+    for engine in ("scipy", "fipy"):
+        out = tmp_path / engine
+        assert run("cube_both.toml", out, "time.end=0.002", "output.xdmf=false", "output.figures=false",
+                   f'solver.transport_engine="{engine}"') == 0
+        s = json.loads((out / "summary.json").read_text())
+        assert s["resolved"]["solver"]["transport_engine"] == engine
+        hist[engine] = read_history(out / "history.csv")
+    a, b = hist["scipy"], hist["fipy"]
+    assert len(a["tbar"]) == len(b["tbar"]) > 5
+    np.testing.assert_allclose(b["tbar"], a["tbar"], rtol=1e-4)
+    swell = a["volume_ratio"][-1] - 1.0
+    assert swell > 5e-4     # the gel did swell (6.2e-4)
+    assert b["volume_ratio"][-1] - 1.0 == pytest.approx(swell, rel=1e-6)
+    assert 303.0 - a["D.T"][-1] > 4.0
+    assert b["D.T"][-1] == pytest.approx(a["D.T"][-1], abs=1e-6)

@@ -239,8 +239,9 @@ def run(out, quick: bool = False):
     finest = {}
     for m in ("method1", "method2"):
         fs = [r for r in rows if r["method"] == m and r["series"].endswith("finest")]
-        if not fs:  # the quick plan has no finest row: its finest Q2 fixed-stress run
-            fs = [max((r for r in rows if r["method"] == m and r["iterations"] > 1 and r["order"] == 2),
+        if not fs:  # the quick plan has no finest row: its finest Q2 fixed-stress run (scipy engine)
+            fs = [max((r for r in rows if r["method"] == m and r["iterations"] > 1 and r["order"] == 2
+                       and r["engine"] == "scipy"),
                       key=lambda r: (r["N"], -r["max_change"]))]
         finest[m] = fs[0]
     agree = engine_agreement(rows)
