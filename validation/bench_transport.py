@@ -101,8 +101,8 @@ def run(out: Path, quick: bool = False):
         k = (r["cells"], r["operator"])
         if k not in best or r["time_per_step_s"] < best[k]["time_per_step_s"]:
             best[k] = r
-    summary = ("Median wall time of one transport step from a cold start (tolerance 1e-10 on the RHS "
-               "norm; gmres-lu factorises on its first solve). Fastest: "
+    summary = ("Median wall time of one transport step (tolerance 1e-10 on the RHS norm; gmres-lu keeps "
+               "the LU of the first repeat, as it does over the solves of a step). Fastest: "
                + "; ".join(f"{c} cells {op}: {r['engine']} {r['solver']} {r['time_per_step_s']:.3f} s"
                            for (c, op), r in sorted(best.items())) + ".")
     return Report(NAME, rows, summary, True)
