@@ -74,11 +74,13 @@ class TransientRun:
         # the gel's own temperature right after t = 0: the bath's if heat is instantaneous
         T_gel = T0 if self.has_heat else T1
         self.T_init = np.full(ncells, float(T_gel))
+        # a checkpoint written before solver.transport_engine existed resumes on the engine it ran
+        engine = sv.get("transport_engine", "scipy")
         if self.has_diff:
             mu_gel = bath_jump_mu(F0, T_gel, gel, free_axis(scene))
             self.mu_init = np.full(ncells, mu_gel)
             self.solvent = SolventTransport(mesh, faces, mu_bath, J0=J0, axisymmetric=axisym,
-                                            engine=sv["transport_engine"], solver=sv["transport"],
+                                            engine=engine, solver=sv["transport"],
                                             tol=sv["transport_tol"], nonorthogonal=sv["nonorthogonal"])
         else:
             mu_gel = mu_bath  # method 2: diffusion instantaneous, mu = bath everywhere
@@ -87,7 +89,7 @@ class TransientRun:
         self.heat = None
         if self.has_heat:
             self.heat = HeatTransport(mesh, gel.D, bath_faces=faces, T_bath=T1, axisymmetric=axisym,
-                                      engine=sv["transport_engine"], solver=sv["transport"],
+                                      engine=engine, solver=sv["transport"],
                                       tol=sv["transport_tol"], nonorthogonal=sv["nonorthogonal"])
         self.split = OperatorSplit(self.mech, gel, J0, solvent=self.solvent, heat=self.heat,
                                    control=_control(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
