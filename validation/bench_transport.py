@@ -102,7 +102,7 @@ def run(out: Path, quick: bool = False):
         if k not in best or r["time_per_step_s"] < best[k]["time_per_step_s"]:
             best[k] = r
     summary = ("Median wall time of one transport step (tolerance 1e-10 on the RHS norm; gmres-lu keeps "
-               "the LU of the first repeat, as it does over the solves of a step). Fastest: "
+               "the LU of the first repeat, as it does between solves). Fastest: "
                + "; ".join(f"{c} cells {op}: {r['engine']} {r['solver']} {r['time_per_step_s']:.3f} s"
                            for (c, op), r in sorted(best.items())) + ".")
     return Report(NAME, rows, summary, True)

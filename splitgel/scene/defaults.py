@@ -100,9 +100,9 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "reuse_factorization": (True, "transient runs: modified Newton reusing the mechanics factorisation "
                                       "within a step (refactorised when a step contracts poorly)"),
         "transport": ("gmres-lu", 'transport linear solver: "gmres-lu" (GMRES preconditioned by a sparse LU kept '
-                                  'over the solves of a step, refactorised when it needs more than 10 '
-                                  'iterations) or "lu" (a fresh sparse LU per solve); "pcg" and "gmres" are '
-                                  'deprecated names of "gmres-lu" (what they ran)'),
+                                  'between solves until the driver drops it, renewed when GMRES needs more '
+                                  'than 10 iterations) or "lu" (a fresh sparse LU per solve); "pcg" and '
+                                  '"gmres" are deprecated names of "gmres-lu" (what they ran)'),
         "transport_engine": ("scipy", 'who solves the transport\'s finite-volume system, built from one '
                                       'description (face coefficients, sources, boundary values): "scipy" '
                                       '(assembled as one sparse matrix, tangential flux implicit) or "fipy" '

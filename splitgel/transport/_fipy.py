@@ -25,8 +25,8 @@ _FIPY = None
 #: Transport solver names -> what runs (both engines; see :mod:`splitgel.transport.operator`)
 SOLVERS = {
     "lu": "a fresh sparse LU (SuperLU) per solve",
-    "gmres-lu": "GMRES preconditioned by an LU kept over the solves of a step, refactorised when it needs "
-                "more than 10 iterations",
+    "gmres-lu": "GMRES preconditioned by an LU kept between solves (until forget_factorizations), "
+                "refactorised when it needs more than 10 iterations",
 }
 
 #: Old names that ran something else than they said -> their honest name.  ``"pcg"`` and

@@ -338,7 +338,7 @@ class ScipyEngine:
     """Assemble :class:`FVSystem` as one sparse matrix (tangential part implicit) and solve it.
 
     ``solver`` ``"lu"``: a fresh SuperLU per solve.  ``"gmres-lu"``: GMRES preconditioned
-    with an LU kept from an earlier matrix of the step (consecutive systems of the
+    with an LU kept from an earlier matrix (consecutive systems of the
     fixed-stress and Picard loops differ little, so it is a near-exact preconditioner),
     refactorised when GMRES needs more than ``REFACTOR_AFTER`` iterations or fails.
     """
@@ -398,7 +398,8 @@ class FipyEngine:
       changed by the new tangential source, with one LU of that matrix.
 
     ``solver`` ``"lu"`` is FiPy's ``LinearLUSolver``; ``"gmres-lu"`` FiPy's
-    ``LinearGMRESSolver`` preconditioned by an LU kept over the solves of a step.
+    ``LinearGMRESSolver`` preconditioned by an LU kept between solves (until
+    :meth:`forget_factorizations`).
     """
 
     name = "fipy"
