@@ -442,7 +442,11 @@ class FipyEngine:
         self.var.value = sysm.u_old
         self.var.updateOld()
         self.var.value = u0
+        # a scalar face coefficient only: FiPy's rank-2 DiffusionTerm would add an explicit
+        # tangential flux on boundary faces too, a leak through closed faces (FiPy fault 1)
         self._gamma.value = sysm.tpf * d.dist / d.fipy_area
+        # FiPy multiplies cell terms by its own volumes, wrong on non-planar hexes (FiPy
+        # fault 2): divide by them here, the description carries the exact ones
         self._c.value = sysm.storage / self._vf
         self._a.value = sysm.sink / self._vf
         t_int = d.scatter(d.tangential_flux(sysm, np.asarray(u0, float)))
