@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 NAME = "transport_mms"
-DESCRIPTION = "solvent operator manufactured solutions: L2 error rate and error vs run time (quad/hex, scalar/tensor)"
+DESCRIPTION = ("solvent operator manufactured solutions: L2 error rate and error vs run time (quad/hex, "
+               "scalar/tensor), on the scipy and the fipy engine")
 
 K0 = np.array([[2.0, 0.5, 0.3], [0.5, 1.0, 0.2], [0.3, 0.2, 1.5]])
 
@@ -71,17 +72,18 @@ def skewed(level, dim, h=0.2):
     return m.with_boundaries({"all": m.boundary_facets()})
 
 
-def mms_error(n, dim, tensor, solver="lu", mesh=None, nonorthogonal=False):
+def mms_error(n, dim, tensor, solver="lu", mesh=None, nonorthogonal=False, engine="scipy"):
     """L2 (volume-weighted, cell-centre) error of the manufactured solution; and the info.
 
     ``mesh`` (any unit square/cube quad/hex mesh whose boundaries cover its boundary)
     replaces the n^dim :func:`box`; ``nonorthogonal`` switches the transport's
-    non-orthogonal correction on.
+    non-orthogonal correction on; ``engine`` is the transport engine.
     """
     from splitgel.transport import SolventTransport
 
     m = box(n, dim) if mesh is None else mesh
-    st = SolventTransport(m, list(m.boundaries), 0.0, 0.0, solver=solver, nonorthogonal=nonorthogonal)
+    st = SolventTransport(m, list(m.boundaries), 0.0, J0=1.0, solver=solver, nonorthogonal=nonorthogonal,
+                          engine=engine)
     x = np.asarray(st.view.fv.cellCenters)
     K = K0[:dim, :dim] if tensor else np.eye(dim)
     s, c = np.sin(np.pi * x), np.cos(np.pi * x)
@@ -98,8 +100,8 @@ def mms_error(n, dim, tensor, solver="lu", mesh=None, nonorthogonal=False):
     dt = 1e-3
     Jp = 1.0 + dt * div
     Cinv = 2.0 * K[:, :, None] * (w / Jp)[None, None, :]
-    mu, info = st.solve(dt, Jp_iter=Jp, Jp_old=np.ones(nc), J=np.full(nc, 2.0), Cinv_p=Cinv,
-                        cap=np.zeros(nc), J0=1.0, mu_iter=np.zeros(nc))
+    mu, info = st.solve(dt, mu_iter=np.zeros(nc), Jp_iter=Jp, Jp_old=np.ones(nc), J=np.full(nc, 2.0),
+                        Cinv_p=Cinv, cap=np.zeros(nc))
     V = st.cell_measure
     return float(np.sqrt(np.sum(V * (mu - u) ** 2) / V.sum())), info
 
@@ -124,13 +126,33 @@ def run(out: Path, quick: bool = False):
                              "sweeps": info.sweeps, "wall_time_s": wall})
             rates[label] = np.log2(np.array(errs[:-1]) / errs[1:])
     ok = all(abs(r[-1] - 2.0) < 0.1 for r in rates.values())
+    agree = _engine_series(rows, sizes)
+    ok = ok and agree < 1e-8
     skew = _skewed_series(rows, 3 if quick else 5)
     summary = ("L2 error of the cell-centred solvent operator against manufactured solutions; "
                "observed rates (last refinement should be within 0.1 of 2): "
                + "; ".join(f"{k}: {np.round(v, 3).tolist()}" for k, v in rates.items())
-               + ". The tensor case sweeps the explicit tangential flux to 1e-12 "
-               "(one LU factorisation reused across sweeps). " + skew)
+               + ". The scipy engine solves the tensor case's tangential flux implicitly; the fipy engine "
+               "(FiPy's own terms) sweeps it to 1e-12 as an explicit source: largest relative difference of "
+               f"their errors {agree:.1e} (pass: < 1e-8). " + skew)
     return Report(NAME, rows, summary, bool(ok))
+
+
+def _engine_series(rows, sizes) -> float:
+    """Rows of the fipy engine on the three coarser sizes of each series; largest relative error difference."""
+    worst = 0.0
+    for dim, ns in sizes.items():
+        for tensor in (False, True):
+            label = f"{'quad' if dim == 2 else 'hex'} {'tensor' if tensor else 'scalar'} fipy engine"
+            for n in ns[:3]:
+                t0 = time.perf_counter()
+                e, info = mms_error(n, dim, tensor, engine="fipy")
+                ref = next(r["error"] for r in rows if r["cells"] == n**dim
+                           and r["series"] == label.replace(" fipy engine", ""))
+                worst = max(worst, abs(e - ref) / ref)
+                rows.append({"series": label, "cells": n**dim, "error": e, "rate": float("nan"),
+                             "sweeps": info.sweeps, "wall_time_s": time.perf_counter() - t0})
+    return worst
 
 
 def _skewed_series(rows, levels):
