@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
 import os
 import zipfile
 from pathlib import Path
@@ -209,8 +210,24 @@ def scene_differences(stored: dict, given: dict) -> list[str]:
     return diffs
 
 
+def json_clean(obj):
+    """JSON-safe copy: numpy scalars to Python, NaN/inf to None (JSON has no NaN)."""
+    if isinstance(obj, dict):
+        return {str(k): json_clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_clean(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return json_clean(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
 def json_safe(obj):
     """The value as it comes back from JSON (tuples to lists, numpy to Python)."""
-    from .directory import _clean
-
-    return json.loads(json.dumps(_clean(obj)))
+    return json.loads(json.dumps(json_clean(obj)))

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .checkpoint import json_clean
 
 
 def versions() -> dict:
@@ -37,24 +38,6 @@ def _atomic_write(path: Path, text: str) -> None:
     from .checkpoint import atomic_write_bytes
 
     atomic_write_bytes(path, text.encode())
-
-
-def _clean(obj):
-    """JSON-safe copy: numpy scalars to Python, NaN/inf to None (JSON has no NaN)."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    return obj
 
 
 class RunDirectory:
@@ -157,7 +140,7 @@ class RunDirectory:
         """
         from . import checkpoint
 
-        checkpoint.write(self.path / "checkpoint", state, _clean({**meta, "history_rows": self.rows}),
+        checkpoint.write(self.path / "checkpoint", state, json_clean({**meta, "history_rows": self.rows}),
                          self.source)
 
     def read_checkpoint_meta(self):
@@ -186,7 +169,7 @@ class RunDirectory:
         summary = {"status": status, "message": message, "resolved": self.scene, "versions": versions(),
                    "wall_time_s": elapsed, "steps": steps, "timings": timings, "final": final,
                    "probes": probes, **extra}
-        _atomic_write(self.path / "summary.json", json.dumps(_clean(summary), indent=1))
+        _atomic_write(self.path / "summary.json", json.dumps(json_clean(summary), indent=1))
         return summary
 
     def elapsed(self) -> float:
