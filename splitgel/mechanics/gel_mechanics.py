@@ -26,7 +26,7 @@ from .assembly import Scatter
 from .bcs import dirichlet
 from .kinematics import KINDS, StructuredTangent, deformation_gradient, operator, pairs
 from .newton import FactorCache, NewtonResult, newton
-from .solvers import STAT_KEYS, _good, choose, get_solver
+from .solvers import STAT_KEYS, SymmetricLU, choose, get_solver
 
 log = logging.getLogger(__name__)
 
@@ -344,7 +344,7 @@ class GelMechanics:
         """
         if on and self.solver_name == "superlu":
             if self._factors is None:
-                self._factors = FactorCache(_SymmetricLU)
+                self._factors = FactorCache(SymmetricLU)
         else:
             self._factors = None
         return self._factors is not None
@@ -487,37 +487,3 @@ class GelMechanics:
         """Current volume / initial mesh volume (axisymmetric: of the body of revolution)."""
         _, Fp = self.kinematics(u)
         return float(np.sum(law.det(Fp) * self.dx) / np.sum(self.dx))
-
-
-class _SymmetricLU:
-    """SuperLU in symmetric mode (see :mod:`splitgel.mechanics.solvers`), kept for reuse.
-
-    The first solve checks the residual; a poor one (indefinite tangent factorised
-    without pivots) switches this factorisation to COLAMD with partial pivoting.
-    """
-
-    def __init__(self, K):
-        import scipy.sparse as sp
-        import scipy.sparse.linalg as spla
-
-        self.A = sp.csc_matrix(K)
-        self._spla = spla
-        self.checked = False
-        try:
-            self.lu = spla.splu(self.A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                                options={"SymmetricMode": True})
-        except RuntimeError:  # exactly singular pivot
-            self._pivoting()
-
-    def _pivoting(self):
-        self.lu = self._spla.splu(self.A, permc_spec="COLAMD")
-        self.checked = True
-
-    def solve(self, b):
-        x = self.lu.solve(b)
-        if not self.checked:
-            self.checked = True
-            if not _good(self.A, x, b):
-                self._pivoting()
-                x = self.lu.solve(b)
-        return x

@@ -89,22 +89,57 @@ def new_stats():
 ACCEPT = 1e-8
 
 
-def _good(A, x, b, tol=ACCEPT):  # also used by gel_mechanics._SymmetricLU: keep the signature
+def _good(A, x, b, tol=ACCEPT):
     return bool(np.all(np.isfinite(x)) and np.linalg.norm(A @ x - b) <= tol * np.linalg.norm(b))
 
 
+class SymmetricLU:
+    """SuperLU in symmetric mode (diagonal pivots, minimum degree on A^T + A), kept for reuse.
+
+    About twice as fast as COLAMD with partial pivoting on the gel's tangents, with half
+    the fill.  The first solve checks the residual; a poor one (an indefinite tangent
+    factorised without pivots) switches this factorisation to COLAMD with partial
+    pivoting, as does an exactly singular pivot.
+
+    Parameters
+    ----------
+    K : sparse matrix
+    stats : dict, optional
+        Solver counters; ``factorizations`` is counted here (the fallback too).
+    """
+
+    def __init__(self, K, stats=None):
+        self.A = sp.csc_matrix(K)
+        self.stats = stats
+        self.checked = False
+        self._count()
+        try:
+            self.lu = spla.splu(self.A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                                options={"SymmetricMode": True})
+        except RuntimeError:  # exactly singular pivot
+            self._pivoting()
+
+    def _count(self):
+        if self.stats is not None:
+            self.stats["factorizations"] += 1
+
+    def _pivoting(self):
+        self._count()
+        self.lu = spla.splu(self.A, permc_spec="COLAMD")
+        self.checked = True
+
+    def solve(self, b):
+        x = self.lu.solve(b)
+        if not self.checked:
+            self.checked = True
+            if not _good(self.A, x, b):
+                self._pivoting()
+                x = self.lu.solve(b)
+        return x
+
+
 def _superlu_symmetric(A, b, stats=None):
-    A = sp.csc_matrix(A)
-    try:
-        if stats is not None:
-            stats["factorizations"] += 1
-        x = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                      options={"SymmetricMode": True}).solve(b)
-        if _good(A, x, b):
-            return x
-    except RuntimeError:  # exactly singular pivot
-        pass
-    return _superlu_colamd(A, b, stats)
+    return SymmetricLU(A, stats).solve(b)
 
 
 def _superlu_colamd(A, b, stats=None):
