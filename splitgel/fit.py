@@ -26,7 +26,6 @@ log-parameters with ``s^2 = |r|^2 / (m - n)``, then ``se(p) = p se(ln p)`` (firs
 
 from __future__ import annotations
 
-import csv
 import json
 import logging
 import math
@@ -35,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError, NumericalFailure
+from .sweep.cases import read_csv_rows
 
 log = logging.getLogger(__name__)
 
@@ -52,14 +52,7 @@ BOUND_FACTOR = 100.0
 def read_data(path) -> tuple[np.ndarray, np.ndarray, str]:
     """``(time_s, values, column)`` of a measured curve (one clear InputError for anything wrong)."""
     path = Path(path)
-    try:
-        with path.open(newline="") as fh:
-            rows = list(csv.reader(fh))
-    except FileNotFoundError:
-        raise InputError(f"--data: file not found: {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"--data: cannot read {path}: {exc.__class__.__name__}") from None
-    rows = [r for r in rows if any(c.strip() for c in r)]
+    rows = read_csv_rows(path, "--data")
     if not rows:
         raise InputError(f"--data {path}: empty")
     header = [h.strip() for h in rows[0]]

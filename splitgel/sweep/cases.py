@@ -95,17 +95,23 @@ def cases_from_grid(specs: list[str]) -> list[Case]:
     return [Case(tuple(zip(keys, combo))) for combo in itertools.product(*(v for _, v in axes))]
 
 
-def cases_from_csv(path) -> list[Case]:
-    """One case per row of a CSV whose header names the dotted keys (each cell a TOML value)."""
+def read_csv_rows(path, option: str) -> list[list[str]]:
+    """The non-blank rows of a CSV given on the command line as ``option`` (one InputError if unreadable)."""
     path = Path(path)
     try:
         with path.open(newline="") as fh:
             rows = list(csv.reader(fh))
     except FileNotFoundError:
-        raise InputError(f"--cases: file not found: {path}") from None
+        raise InputError(f"{option}: file not found: {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"--cases: cannot read {path}: {exc.__class__.__name__}") from None
-    rows = [r for r in rows if any(c.strip() for c in r)]
+        raise InputError(f"{option}: cannot read {path}: {exc.__class__.__name__}") from None
+    return [r for r in rows if any(c.strip() for c in r)]
+
+
+def cases_from_csv(path) -> list[Case]:
+    """One case per row of a CSV whose header names the dotted keys (each cell a TOML value)."""
+    path = Path(path)
+    rows = read_csv_rows(path, "--cases")
     if len(rows) < 2:
         raise InputError(f"--cases {path}: needs a header of dotted keys and at least one row")
     header = [h.strip() for h in rows[0]]
