@@ -8,8 +8,10 @@ through the half thickness).  The quarter has symmetry on ``xmin``, ``ymin`` and
 ``solver.field_transfer = "constant"`` (as the shipped scene).  Compared: t50 and t90 of
 V/V_dry (history.csv's ``volume_ratio_dry``: the dry volume is the same for both), each
 the time at which V/V_dry has made that fraction of its change to the analytic
-free-swelling end state.  The chords of the curved face make the 3-D mesh's dry volume
-smaller than the disk's by a known amount, which does not enter the ratio.
+free-swelling end state.  Two pairs: 10 x 4 r-z against 256 hexes, run to equilibrium, and
+(not with ``--quick``) 15 x 6 against 864 hexes, run to tbar 5000 (past t90).  The chords of
+the curved face make the 3-D mesh's dry volume smaller than the disk's by a known amount,
+which does not enter the ratio.
 
 Gmsh is an optional extra: without it this case reports itself SKIPPED (and compares nothing).
 """
@@ -129,6 +131,7 @@ def run_pair(workdir, rz_cells=(10, 4), core=4, ring=6, layers=4, extra=()):
     common = ["output.xdmf=false", "output.figures=false", "output.checkpoint_every=0", "output.probes={}"]
     common += list(extra)
     workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
     rz_scene = splitgel.load_scene(SCENE, [f"mesh.cells=[{rz_cells[0]}, {rz_cells[1]}]"] + common)
     (state,) = [s for s in free_swelling(gel_of(rz_scene), 0.0).states_at(297.0) if s.stable]
     t0 = time.perf_counter()
@@ -166,17 +169,26 @@ def run(out, quick: bool = False):
     except ImportError:
         return Report(NAME, [], passed=True,
                       summary="SKIPPED: gmsh is not installed (an optional extra); nothing was compared")
+    # time.iterations = 60: the 3-D loop takes 25-30 fixed-stress iterations per step early on, and
+    # above half of time.iterations the driver does not grow the step (with the default 30 the run
+    # froze at dt = 9e-4, tbar 2.9); the converged steps are the same fixed point
+    fix = ("time.iterations=60",)
+    plan = [dict(rz_cells=(10, 4), core=4, ring=6, layers=4, extra=fix)]
+    if not quick:
+        # the finer pair stops at tbar 5000 (t90 ~ 2900): late on, the 864-hex quarter's steps shrank
+        # from tbar ~70 to ~8 at 13-23 fixed-stress iterations each (tbar 1.1e4, V/V_dry 0.3 % short),
+        # and it would take far longer than the rest to reach equilibrium
+        plan.append(dict(rz_cells=(15, 6), core=6, ring=9, layers=6, extra=fix + ("time.end=5000",)))
     with tempfile.TemporaryDirectory() as work:
-        # time.iterations = 60: the 3-D loop takes 25-30 fixed-stress iterations per step early on, and
-        # above half of time.iterations the driver does not grow the step (with the default 30 the run
-        # froze at dt = 9e-4, tbar 2.9); the converged steps are the same fixed point
-        rows = [run_pair(work, extra=("time.iterations=60",))]
-    r = rows[0]
-    passed = (r["status_3d"] == "ok" and r["status_rz"] == "ok" and r["error"] < MARGIN
-              and abs(r["end_3d"] / r["J_analytic"] - 1) < 1e-5)
-    summary = (f"B07 disk: r-z {r['rz_cells']} Q1 against a 3-D quarter of {r['hexes']} gmsh hexes: t50 "
-               f"{r['t50_rz']:.4g} / {r['t50_3d']:.4g}, t90 {r['t90_rz']:.4g} / {r['t90_3d']:.4g} (tbar): "
-               f"{r['err_t50']:+.2%}, {r['err_t90']:+.2%}. Pass: both within {MARGIN:.0%} and the 3-D end "
-               f"state at the analytic J = {r['J_analytic']:.6f} to 1e-5.")
+        rows = [run_pair(Path(work) / f"pair{k}", **kw) for k, kw in enumerate(plan)]
+    coarse = rows[0]
+    passed = (all(r["status_3d"] == "ok" and r["status_rz"] == "ok" and r["error"] < MARGIN for r in rows)
+              and "equilibrium" in coarse["message_3d"] and abs(coarse["end_3d"] / coarse["J_analytic"] - 1) < 1e-5)
+    summary = " ".join(
+        f"B07 disk: r-z {r['rz_cells']} Q1 against a 3-D quarter of {r['hexes']} gmsh hexes: t50 "
+        f"{r['t50_rz']:.4g} / {r['t50_3d']:.4g}, t90 {r['t90_rz']:.4g} / {r['t90_3d']:.4g} (tbar): "
+        f"{r['err_t50']:+.2%}, {r['err_t90']:+.2%}." for r in rows)
+    summary += (f" Pass: every pair within {MARGIN:.0%} in t50 and t90, and the coarse 3-D run at the analytic "
+                f"end state J = {coarse['J_analytic']:.6f} to 1e-5.")
     return Report(NAME, rows, summary=summary, passed=passed)
 
