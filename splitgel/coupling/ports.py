@@ -106,7 +106,7 @@ class SolventPort(Protocol):
         """Net inflow rate through the bath faces (content per tbar)."""
 
     def forget_factorizations(self) -> None:
-        """Drop any kept factorisation (the driver calls it at the start of every step)."""
+        """Drop any kept factorisation (the driver calls it at checkpoint steps and after a failed step)."""
 
 
 class HeatPort(Protocol):
@@ -117,7 +117,7 @@ class HeatPort(Protocol):
         """T at the end of the step, and the solve's result."""
 
     def forget_factorizations(self) -> None:
-        """Drop any kept factorisation (the driver calls it at the start of every step)."""
+        """Drop any kept factorisation (the driver calls it at checkpoint steps and after a failed step)."""
 
 
 class FrozenMechanics:

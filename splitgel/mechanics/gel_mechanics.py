@@ -325,9 +325,9 @@ class GelMechanics:
     def forget_factorizations(self):
         """Drop the kept tangent factorisation or AMG hierarchy (the next solve starts afresh).
 
-        The transient runner calls this after every checkpoint, so that the steps after
-        it depend on the checkpointed state alone (a resumed run repeats the original
-        bit for bit).
+        The transient driver calls this before every step that starts at a checkpoint
+        step, so that the steps after it depend on the checkpointed state alone (a
+        resumed run repeats the original bit for bit), and after a failed step.
         """
         if self._factors is not None:
             self._factors.clear()
@@ -339,7 +339,7 @@ class GelMechanics:
         """Switch modified Newton on (kept SuperLU factorisation; ``"superlu"`` only).
 
         Returns whether it is on.  Full Newton (off) is the default for single solves;
-        the transient driver switches it on, where consecutive solves differ little.  The
+        transient runs build the mechanics with it on, where consecutive solves differ little.  The
         factorisation is kept until a step contracts poorly or :meth:`forget_factorizations`.
         """
         if on and self.solver_name == "superlu":
