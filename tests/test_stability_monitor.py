@@ -131,7 +131,27 @@ def test_scene_history_has_lambda_min_empty_where_not_computed(tmp_path):
     assert {e["event"] for e in summary["stability"]["losses"]} == {"loss", "regain"}
 
 
-@pytest.mark.parametrize("stab, match", [({"on_loss": "stop"}, "stability.on_loss must be"),
+def test_on_loss_stop_ends_the_path_at_the_first_loss(tmp_path):
+    """Heating the free-swelling block along the arc length: the first loss of stability is the
+    swollen branch's fold (J, T) = (4.0558, 305.805 K), past which the homogeneous state has
+    K < 0; with on_loss = "stop" the path ends there, status ok, the loss named."""
+    from splitgel.run.progress import Progress
+    from splitgel.run.static import run_static
+
+    full = run_static(_scene(), tmp_path / "report", Progress(enabled=False))
+    summary = run_static(_scene(on_loss="stop"), tmp_path / "stop", Progress(enabled=False))
+    assert summary["status"] == "ok" and "first loss of stability" in summary["message"]
+    loss = summary["stability"]["losses"][0]
+    assert loss["event"] == "loss" and "limit point" in loss["kind"]
+    # it lies between the located fold itself (lambda_min = 0 there) and the next point, back
+    # down the unstable middle branch; the path stopped right after it
+    assert loss["from"] == pytest.approx(305.805063, abs=1e-5) and loss["to"] < loss["from"]
+    assert summary["final"]["T"] == pytest.approx(loss["to"], abs=1e-9)
+    assert summary["steps"] < full["steps"]  # the reported path goes on (to 310 K)
+    assert full["status"] == "ok" and full["final"]["T"] == pytest.approx(310.0)
+
+
+@pytest.mark.parametrize("stab, match", [({"on_loss": "perturb"}, "stability.on_loss must be"),
                                          ({"on_loss": "explode"}, "stability.on_loss"),
                                          ({"every": 0}, "stability.every")])
 def test_stability_keys_are_checked(stab, match):

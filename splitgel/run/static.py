@@ -69,6 +69,7 @@ def static_points(scene: dict, built: dict | None = None):
 
         st = scene["stability"]
         monitor = built["stability"] = StabilityMonitor(mech, every=st["every"], modes=st["modes"])
+    stop_on_loss = monitor is not None and scene["stability"]["on_loss"] == "stop"
     try:
         for value, res, extra in (_arclength_path if arc else _parameter_path)(scene, mech, param):
             T = value if param == "T" else T0
@@ -90,6 +91,12 @@ def static_points(scene: dict, built: dict | None = None):
             row.update(Probes.columns(probes))
             yield {"value": value, "param": param, "u": res.u, "fields": fields, "mu": mu, "T": T,
                    "probes": probes, "row": row, "result": res, "mech": mech, **extra}
+            lost = [e for e in monitor.losses if e["event"] == "loss"] if stop_on_loss else []
+            if lost:
+                # stability.on_loss = "stop": the path ends at the first point past the loss
+                built["stopped_on_loss"] = lost[0]
+                log.info("stability.on_loss = stop: the path ends at %s = %s", param, value)
+                return
     except ContinuationStopped as stop:
         stop.stopped_at = None
         if stop.last is not None:
@@ -189,6 +196,10 @@ def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool 
             else:
                 progress.update(f"{param} = {value:.6g}  ({steps}/{len(targets)})  newton {res.iterations}")
             yield point
+        loss = built.get("stopped_on_loss")
+        if loss is not None:
+            message = (f"stopped at the first loss of stability (stability.on_loss = stop): {loss['kind']} "
+                       f"between {param} = {loss['from']:.8g} and {loss['to']:.8g}")
     except ContinuationStopped as stop:
         status = "failed"
         message = f"continuation stopped: {stop}"

@@ -133,7 +133,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "every": (1, "compute at every N-th converged point (empty history cell elsewhere)"),
         "modes": (3, "eigenvalues computed per point"),
         "on_loss": ("report", 'what a loss of stability does: "report" (log it, list it in summary.json with its '
-                              'class: limit point or bifurcation), the only action'),
+                              'class: limit point or bifurcation) or "stop" (also end the path there, status ok, '
+                              'the loss in the message); "perturb" (branch switching) is not implemented'),
     },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),

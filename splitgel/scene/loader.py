@@ -290,10 +290,10 @@ def _check_continuation(load):
 
 
 def _check_stability(st, transient):
-    """``stability.*``: static scenes only; ``on_loss`` is ``"report"``."""
-    if st["on_loss"] != "report":
-        raise InputError(f'stability.on_loss must be "report" (log the loss and list it in summary.json), '
-                         f'got {st["on_loss"]!r}')
+    """``stability.*``: static scenes only; ``on_loss`` is ``"report"`` or ``"stop"``."""
+    if st["on_loss"] not in ("report", "stop"):
+        raise InputError(f'stability.on_loss must be "report" (log the loss and list it in summary.json) or '
+                         f'"stop" (end the path at the first loss), got {st["on_loss"]!r}')
     if st["every"] < 1 or st["modes"] < 1:
         raise InputError("stability.every and stability.modes must be >= 1")
     if st["monitor"] and transient:
