@@ -109,7 +109,7 @@ def _heat_rows(n, rtols, workdir):
                                               f"time.rtol={rtol}", "time.end=0.1", "time.stop_tol=0",
                                               "time.max_change=1.0"])
             tr = TransientRun(scene)
-            tr.heat.transport.phases = phases
+            tr.heat.phases = phases
             alpha = float(phases.diffusivity(1.0 / J, 293.0) / scene["material"]["D"])
             t0 = time.perf_counter()
             ts, TD = [], []
