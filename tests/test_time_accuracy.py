@@ -202,3 +202,17 @@ def test_a_step_whose_temperature_leaves_bath_and_initial_is_rejected():
     assert states[-1].totals["rejected"] >= 1
     assert min(s.T.min() for s in states) >= T_COLD - 1e-6
     assert states[-1].t == pytest.approx(0.01)
+
+
+def test_time_order_heat_rows_run_and_bdf2_beats_euler(tmp_path):
+    """The work-precision case's heat-cube rows (validation/time_order.py), smallest size: they run
+    (this case broke silently once, as nothing imported it), and at the same rtol BDF2's error
+    against the series is no larger than Euler's while it takes fewer steps."""
+    import time_order
+
+    rows, _ = time_order._heat_rows(2, [1e-2, 1e-3], tmp_path)
+    by = {(r["scheme"], r["rtol"]): r for r in rows}
+    assert set(by) == {("euler", 1e-2), ("bdf2", 1e-2), ("bdf2", 1e-3)}
+    assert by[("bdf2", 1e-2)]["steps"] < by[("euler", 1e-2)]["steps"]
+    assert by[("bdf2", 1e-2)]["error"] <= by[("euler", 1e-2)]["error"] * 1.05
+    assert all(np.isfinite(r["error"]) for r in rows)
