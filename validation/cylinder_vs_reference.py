@@ -20,12 +20,11 @@ time tolerance (``time.rtol``) to separate the time-step error from the mesh err
 
 from __future__ import annotations
 
+import importlib
 import sys
 import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
 
 NAME = "cylinder_vs_reference"
 DESCRIPTION = ("long cylinder (r-z, rollers top and bottom) swelling from the dry state: splitgel's t50/t90 of "
@@ -40,37 +39,25 @@ T_END = 1e4  # tbar: both gels are at their end state (reference: within 5e-9)
 _ref_cache: dict = {}
 
 
-def _reference_module():
+def _sibling(name: str):
+    """A module of this validation folder (the layer case's history tools, the radial reference)."""
     here = str(Path(__file__).resolve().parent)
     if here not in sys.path:
         sys.path.insert(0, here)
-    import cylinder_reference
-
-    return cylinder_reference
+    return importlib.import_module(name)
 
 
 def reference(gel: str, cells: int = REF_CELLS):
     """The 1-D reference history (cached per gel and grid)."""
     key = (gel, cells)
     if key not in _ref_cache:
-        _ref_cache[key] = _reference_module().swell(gel, cells=cells, t_end=T_END, rtol=1e-8)
+        _ref_cache[key] = _sibling("cylinder_reference").swell(gel, cells=cells, t_end=T_END, rtol=1e-8)
     return _ref_cache[key]
 
 
 def fraction_time(t, v, frac, v_final):
     """tbar at which ``v`` has made ``frac`` of its change 1 -> v_final (log-t interpolation); nan if never."""
-    t, v = np.asarray(t, float), np.asarray(v, float)
-    s = (v - 1.0) / (v_final - 1.0)
-    if not np.any(s >= frac):
-        return float("nan")
-    k = int(np.argmax(s >= frac))
-    if k == 0:
-        return float(t[0])
-    w = (frac - s[k - 1]) / (s[k] - s[k - 1])
-    if t[k - 1] <= 0:  # within the first step: linear in t from t = 0
-        return float(w * t[k])
-    lt = np.log(t[k - 1:k + 1])
-    return float(np.exp(lt[0] + w * (lt[1] - lt[0])))
+    return _sibling("layer_vs_reference").fraction_time(t, v, frac, v_final)
 
 
 def cylinder_overrides(gel: str, N: int, field_transfer: str = "constant", extra=()) -> list[str]:
