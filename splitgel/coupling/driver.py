@@ -594,6 +594,7 @@ class OperatorSplit:
         X, Gs = [], []  # histories of x_k and g_k
         r, resid = np.inf, None
         exact = True  # f_k is an equilibrium to the mechanics' full tolerance
+        r_prev, contracting = np.inf, True
         for k in range(c.iterations + 1):
             cap = law.capacity(fields_k["J"], fields_k["Ibar"], T_new, self.gel)
             spinodal = _spinodal(cap, stats)
@@ -640,8 +641,13 @@ class OperatorSplit:
                 Gs.pop(0)
             # the equilibrium is needed only about as accurately as the balance holds so far
             # (Eisenstat-Walker-like forcing; fs_forcing 0.1 measured best, see the issue-10 notes);
-            # one-pass staggering accepts this solve, so it is exact
-            loose = max(1.0, c.fs_forcing * r / c.tol) if c.fs_forcing > 0 and c.iterations > 1 else 1.0
+            # one-pass staggering accepts this solve, so it is exact; and so is every solve from the
+            # first iteration that did not halve the residual on (inexact solves can stall Anderson's
+            # mixing: the late, flat relaxation of the B07 dry disk crept at 30 iterations per step)
+            contracting = contracting and r < 0.5 * r_prev
+            r_prev = r
+            inexact = c.fs_forcing > 0 and c.iterations > 1 and contracting
+            loose = max(1.0, c.fs_forcing * r / c.tol) if inexact else 1.0
             u_new, fields_new = self._mechanics(x_next, T_new, u_k, totals, stats, state, dt, looseness=loose)
             stats.fs_iterations = k + 1
             if c.iterations == 1:
