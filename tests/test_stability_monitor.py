@@ -151,8 +151,8 @@ def test_on_loss_stop_ends_the_path_at_the_first_loss(tmp_path):
     assert full["status"] == "ok" and full["final"]["T"] == pytest.approx(310.0)
 
 
-@pytest.mark.parametrize("stab, match", [({"on_loss": "perturb"}, "stability.on_loss must be"),
-                                         ({"on_loss": "explode"}, "stability.on_loss"),
+@pytest.mark.parametrize("stab, match", [({"perturb_amplitude": -1.0}, "stability.perturb_amplitude"),
+                                         ({"on_loss": "explode"}, "stability.on_loss must be"),
                                          ({"every": 0}, "stability.every")])
 def test_stability_keys_are_checked(stab, match):
     with pytest.raises(InputError, match=match):

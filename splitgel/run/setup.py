@@ -122,6 +122,12 @@ def build_mesh(scene: dict):
         check_size(scene, mesh.t.shape[1], mesh.p.shape[1])
     if m["distort"] > 0:
         mesh = meshes.distort(mesh, m["distort"], seed=0)
+    if scene["imperfection"]["kind"] != "none":
+        for name in scene["imperfection"]["faces"]:
+            if name not in (mesh.boundaries or {}):
+                raise InputError(f"imperfection.faces: boundary {name!r} is not on the mesh (it has: "
+                                 f"{', '.join(sorted(mesh.boundaries or {}))})")
+        mesh = imperfect(scene, mesh)
     dim = mesh.p.shape[0]
     if dim != (3 if kind == "3d" else 2):
         raise InputError(f"the mesh is {dim}-D but scene.kind = {kind!r}")
@@ -138,6 +144,68 @@ def build_mesh(scene: dict):
             known = ", ".join(sorted(mesh.boundaries or {}))
             raise InputError(f"boundary {name!r} is not on the mesh (it has: {known})")
     return mesh
+
+
+def symmetry_faces(scene: dict) -> list[str]:
+    """Boundaries of the scene whose condition holds the normal displacement (symmetry, roller)."""
+    return [name for name, bc in scene["bc"].items() if isinstance(bc, str) and bc in ("symmetry", "roller")]
+
+
+def imperfect(scene: dict, mesh):
+    """``mesh`` with the scene's ``imperfection.*`` applied (see :mod:`splitgel.mesh.imperfection`).
+
+    Nodes on symmetry planes keep their plane.  ``"mode"`` solves the mechanics at the
+    first load state (static: ``load.T[0]`` or ``load.mu[0]``; transient: the mesh state
+    at the initial fields, an equilibrium by construction) and moves the vertices along the
+    lowest eigenmode of its drained tangent.
+    """
+    from ..mesh import imperfection as imp
+
+    spec = scene["imperfection"]
+    keep = imp.plane_mask(mesh, symmetry_faces(scene))
+    a = float(spec["amplitude"])
+    if spec["kind"] == "random":
+        d = imp.random_offsets(mesh, a, spec["seed"], keep)
+    elif spec["kind"] == "surface":
+        faces = spec["faces"] or scene["bath"]["faces"]
+        facets = np.concatenate([np.asarray(mesh.boundaries[f]) for f in faces])
+        d = imp.surface_offsets(mesh, facets, a, spec["wavelength"], spec["axis"], spec["depth"], spec["seed"],
+                                keep)
+    else:
+        basis, mode = _critical_mode(scene, mesh)
+        d = imp.mode_offsets(mesh, basis, mode, a, keep)
+    out = imp.moved(mesh, d)
+    imp.check_valid(mesh, out, f"imperfection.kind = {spec['kind']!r}, amplitude = {a:g}")
+    _log.info("imperfection %s: largest node offset %.3g (mesh units), smallest cell edge %.3g", spec["kind"],
+              float(np.max(np.abs(d))), imp.smallest_edge(mesh))
+    return out
+
+
+def _critical_mode(scene: dict, mesh):
+    """The displacement basis and the lowest drained eigenmode at the first load state of ``scene``."""
+    from ..mechanics import GelMechanics
+    from ..mechanics.stability import lowest_eigenvalues, mass_matrix
+    from ..scene import gel_of
+
+    gel = gel_of(scene)
+    sv, ini, ld = scene["solver"], scene["initial"], scene["load"]
+    mech = GelMechanics(mesh, gel, F0=initial_stretches(scene, gel), kind=scene["scene"]["kind"],
+                        order=scene["mesh"]["order"], bcs=mechanics_bcs(scene), T_ref=ini["T"],
+                        solver=sv["linear"], rtol=sv["newton_rtol"], maxiter=sv["newton_maxit"])
+    mu, T = ini["mu"], ini["T"]
+    if ld["T"]:
+        T = ld["T"][0]
+    elif ld["mu"]:
+        mu = ld["mu"][0]
+    u = np.zeros(mech.ndofs)
+    if (mu, T) != (ini["mu"], ini["T"]):
+        res = mech.solve(mu, T, None)
+        if not res.converged:
+            raise InputError(f'imperfection.kind = "mode": the mechanics did not converge at the first load state '
+                             f"(mu = {mu}, T = {T}); use another imperfection kind")
+        u = res.u
+    _, vec, _ = lowest_eigenvalues(mech.tangent(u, mu, T), mass_matrix(mech), mech.free, modes=1)
+    return mech.basis, vec[:, 0]
 
 
 def boundary_tests(specs: dict) -> dict:

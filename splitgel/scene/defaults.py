@@ -126,15 +126,35 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                                  "does not, but is not monotone (may overshoot the bath value)"),
     },
     "stability": {
-        "monitor": (False, "static scenes: lowest eigenvalues of the drained tangent K phi = lambda M phi (M the L2 "
-                           "mass) at the converged points, history column stability.lambda_min (and "
-                           "stability.negative, the number of negative eigenvalues); small meshes (shift-invert "
-                           "Lanczos)"),
-        "every": (1, "compute at every N-th converged point (empty history cell elsewhere)"),
+        "monitor": (False, "lowest eigenvalues of the drained tangent K phi = lambda M phi (M the L2 mass, at fixed "
+                           "mu and T) at the converged points of a static path, or every stability.every accepted "
+                           "steps of a transient run; history column stability.lambda_min (and "
+                           "stability.negative, the number of negative eigenvalues), events in summary.json; "
+                           "shift-invert Lanczos (meant for meshes up to some 1e4 dofs)"),
+        "every": (1, "compute at every N-th converged point or accepted step (empty history cell elsewhere)"),
         "modes": (3, "eigenvalues computed per point"),
-        "on_loss": ("report", 'what a loss of stability does: "report" (log it, list it in summary.json with its '
-                              'class: limit point or bifurcation) or "stop" (also end the path there, status ok, '
-                              'the loss in the message); "perturb" (branch switching) is not implemented'),
+        "on_loss": ("report", 'what a loss of stability does: "report" (log it with its place and the region of '
+                              'the mode, list it in summary.json; static paths: classified as limit point or '
+                              'bifurcation), "stop" (also end the path or run there, status ok, the loss in the '
+                              'message) or "perturb" (add stability.perturb_amplitude x the critical mode to the '
+                              'displacement and go on: branch switching)'),
+        "perturb_amplitude": (0.0, 'on_loss = "perturb": the largest displacement of the added mode (mesh length '
+                                   'units); 0: 1e-3 x the smallest cell edge'),
+    },
+    "imperfection": {
+        "kind": ("none", 'a stated geometric imperfection of the mesh nodes (part of the problem, unlike '
+                         'mesh.distort): "none", "random" (every node by a seeded uniform offset of at most '
+                         'amplitude per component), "surface" (the nodes of imperfection.faces along their '
+                         'outward normal) or "mode" (the vertices along the lowest eigenmode of the drained '
+                         'tangent at the first load state); nodes on symmetry planes keep their plane'),
+        "amplitude": (0.0, "the largest node offset (mesh length units)"),
+        "seed": (0, 'seed of the random generator ("random"; "surface" with wavelength 0)'),
+        "faces": ([], '"surface": the boundary names whose nodes move (empty: the bath faces)'),
+        "wavelength": (0.0, '"surface": offset = amplitude cos(2 pi s / wavelength), s the coordinate '
+                            'imperfection.axis; 0: a seeded random offset per node'),
+        "axis": (0, '"surface": the mesh axis of the coordinate s'),
+        "depth": (0.0, '"surface": nodes within this distance of the surface move with it, by 1 - d/depth '
+                       '(0: the surface nodes alone)'),
     },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),
@@ -153,4 +173,6 @@ SCHEMES = ("bdf2", "euler")
 CONTINUATIONS = ("parameter", "arclength")
 KINDS = ("3d", "plane_strain", "axisymmetric")
 SHAPES = ("box", "layer", "disk", "file")
+IMPERFECTIONS = ("none", "random", "surface", "mode")
+ON_LOSS = ("report", "stop", "perturb")
 ELEMENTS = ("hex", "quad", "tet", "tri")

@@ -19,7 +19,18 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..material.params import CHI_FIT_RANGE, PRESETS, Gel
-from .defaults import CONTINUATIONS, DEFAULTS, ELEMENTS, FREE_TABLES, KINDS, PHYSICS, SCHEMES, SHAPES
+from .defaults import (
+    CONTINUATIONS,
+    DEFAULTS,
+    ELEMENTS,
+    FREE_TABLES,
+    IMPERFECTIONS,
+    KINDS,
+    ON_LOSS,
+    PHYSICS,
+    SCHEMES,
+    SHAPES,
+)
 
 _log = logging.getLogger(__name__)
 
@@ -248,6 +259,7 @@ def _check_values(doc: dict) -> None:
         raise InputError("give load.T or load.mu, not both")
     _check_continuation(doc["load"])
     _check_stability(doc["stability"], transient)
+    _check_imperfection(doc["imperfection"], dim, phys == ["mechanics"] and not doc["bath"]["faces"])
     if "diffusion" in phys:
         _check_bath_has_equilibrium(doc)
 
@@ -290,15 +302,40 @@ def _check_continuation(load):
 
 
 def _check_stability(st, transient):
-    """``stability.*``: static scenes only; ``on_loss`` is ``"report"`` or ``"stop"``."""
-    if st["on_loss"] not in ("report", "stop"):
-        raise InputError(f'stability.on_loss must be "report" (log the loss and list it in summary.json) or '
-                         f'"stop" (end the path at the first loss), got {st["on_loss"]!r}')
+    """``stability.*``: ``on_loss`` one of :data:`ON_LOSS`; counts and amplitudes in range."""
+    if st["on_loss"] not in ON_LOSS:
+        raise InputError(f'stability.on_loss must be "report" (log the loss and list it in summary.json), '
+                         f'"stop" (end the run or path at the first loss) or "perturb" (add '
+                         f'stability.perturb_amplitude x the critical mode and go on), got {st["on_loss"]!r}')
     if st["every"] < 1 or st["modes"] < 1:
         raise InputError("stability.every and stability.modes must be >= 1")
+    if not _is_number(st["perturb_amplitude"]) or st["perturb_amplitude"] < 0:
+        raise InputError(f"stability.perturb_amplitude must be >= 0 (mesh length units; 0: 1e-3 x the smallest "
+                         f"cell), got {st['perturb_amplitude']!r}")
     if st["monitor"] and transient:
         raise InputError("stability.monitor applies to static scenes so far (transient monitoring is not "
                          "implemented)")
+
+
+def _check_imperfection(imp, dim, no_bath):
+    """``imperfection.*``: a known kind with a positive amplitude; the surface's faces and axis."""
+    kind = imp["kind"]
+    if kind not in IMPERFECTIONS:
+        raise InputError(f"imperfection.kind must be one of {', '.join(IMPERFECTIONS)}, got {kind!r}")
+    for key in ("amplitude", "wavelength", "depth"):
+        if not _is_number(imp[key]) or imp[key] < 0:
+            raise InputError(f"imperfection.{key} must be a number >= 0 (mesh length units), got {imp[key]!r}")
+    if kind != "none" and imp["amplitude"] <= 0:
+        raise InputError(f'imperfection.kind = "{kind}" needs imperfection.amplitude > 0 (the largest node offset)')
+    if not isinstance(imp["seed"], int) or isinstance(imp["seed"], bool):
+        raise InputError(f"imperfection.seed must be an integer, got {imp['seed']!r}")
+    if not isinstance(imp["axis"], int) or isinstance(imp["axis"], bool) or not 0 <= imp["axis"] < dim:
+        raise InputError(f"imperfection.axis must be a mesh axis 0..{dim - 1}, got {imp['axis']!r}")
+    if not all(isinstance(f, str) for f in imp["faces"]):
+        raise InputError("imperfection.faces must be a list of boundary names")
+    if kind == "surface" and not imp["faces"] and no_bath:
+        raise InputError('imperfection.kind = "surface" needs imperfection.faces (this scene has no bath.faces '
+                         "to default to)")
 
 
 def _check_time_scale(doc):
