@@ -6,9 +6,9 @@ transport view (FiPy) is built from ``mesh.p``, ``mesh.facets`` and ``mesh.t2f``
 element k is FiPy cell k: nothing here reorders a mesh after it has been tagged.
 """
 
-from .builders import axisym_disk, box, layer
+from .builders import annulus, axisym_disk, box, layer
 from .distort import distort
 from .info import MeshInfo, info
 from .io import load
 
-__all__ = ["box", "layer", "axisym_disk", "load", "distort", "MeshInfo", "info"]
+__all__ = ["box", "layer", "axisym_disk", "annulus", "load", "distort", "MeshInfo", "info"]

@@ -1,4 +1,4 @@
-"""Structured builders: boxes, layers on a substrate, axisymmetric disk sections."""
+"""Structured builders: boxes, layers on a substrate, axisymmetric disk sections, annular plates."""
 
 from __future__ import annotations
 
@@ -151,3 +151,54 @@ def axisym_disk(radius, thickness, cells, kind="quad"):
     lengths = _check_lengths([radius, thickness])
     mesh = _grid(lengths, cells, kind, "quad")
     return _plane_tags(mesh, lengths, [("axis", "outer"), ("bottom", "top")])
+
+
+def annulus(r_in, r_out, height, cells):
+    """A full annular plate of structured hexes, swept around the z axis.
+
+    The sweep maps the box ``[r_in, r_out] x [0, 2 pi) x [0, height]`` in (r, theta, z)
+    onto the plate; the nodes at theta = 2 pi are those at theta = 0 (one seam of shared
+    nodes, no duplicated or periodic faces), so the transport sees a closed ring. The
+    sweep is orientation preserving (r > 0), so each hex keeps scikit-fem's vertex order.
+
+    Parameters
+    ----------
+    r_in, r_out : float
+        Inner and outer radii in the mesh state, ``0 < r_in < r_out``.
+    height : float
+        Thickness along z.
+    cells : sequence of 3 int
+        ``[n_r, n_theta, n_z]``; ``n_theta >= 3``.
+
+    Returns
+    -------
+    skfem.MeshHex
+        Boundaries ``inner`` (r = r_in), ``outer`` (r = r_out), ``bottom`` (z = 0) and
+        ``top`` (z = height).  The rim is a polygon of ``n_theta`` sides: the volume is
+        ``n_theta/2 sin(2 pi/n_theta) (r_out^2 - r_in^2) height``.
+    """
+    r_in, r_out, height = (float(v) for v in (r_in, r_out, height))
+    if not (np.isfinite([r_in, r_out, height]).all() and 0 < r_in < r_out and height > 0):
+        raise InputError(f"an annulus needs 0 < r_in < r_out and height > 0, got {[r_in, r_out, height]}")
+    n_r, n_t, n_z = _check_cells(cells, 3)
+    if n_t < 3:
+        raise InputError(f"an annulus needs at least 3 cells around, got {n_t}")
+    # the (r, theta-index, z) box; init_tensor numbers nodes with the first axis fastest
+    box_ = skfem.MeshHex.init_tensor(np.linspace(r_in, r_out, n_r + 1), np.arange(n_t + 1.0),
+                                     np.linspace(0.0, height, n_z + 1))
+    ir = np.rint((box_.p[0] - r_in) / (r_out - r_in) * n_r).astype(np.int64)
+    it = np.rint(box_.p[1]).astype(np.int64) % n_t  # theta = 2 pi is theta = 0
+    iz = np.rint(box_.p[2] / height * n_z).astype(np.int64)
+    new = ir + (n_r + 1) * (it + n_t * iz)  # one number per distinct node
+    t = new[box_.t]
+    idx = np.arange((n_r + 1) * n_t * (n_z + 1))
+    i_r, i_t, i_z = idx % (n_r + 1), (idx // (n_r + 1)) % n_t, idx // ((n_r + 1) * n_t)
+    r = r_in + (r_out - r_in) * i_r / n_r
+    th = 2.0 * np.pi * i_t / n_t
+    p = np.vstack([r * np.cos(th), r * np.sin(th), height * i_z / n_z])
+    mesh = skfem.MeshHex(p, t)
+    # boundaries by node indices (facet midpoints of the chords lie inside the circles)
+    on = {"inner": i_r == 0, "outer": i_r == n_r, "bottom": i_z == 0, "top": i_z == n_z}
+    bnd = mesh.boundary_facets()
+    tags = {name: bnd[np.all(mask[mesh.facets[:, bnd]], axis=0)] for name, mask in on.items()}
+    return mesh.with_boundaries(tags)

@@ -116,6 +116,10 @@ def build_mesh(scene: dict):
         if kind != "axisymmetric":
             raise InputError('mesh.shape = "disk" is the r-z section of an axisymmetric scene')
         mesh = meshes.axisym_disk(m["size"][0], m["size"][1], m["cells"], kind=elem)
+    elif m["shape"] == "annulus":
+        if kind != "3d" or elem != "hex":
+            raise InputError('mesh.shape = "annulus" is a 3-D hex mesh (scene.kind = "3d", mesh.element = "hex")')
+        mesh = meshes.annulus(*m["size"], m["cells"])
     else:  # pragma: no cover - the loader rejects other shapes
         raise InputError(f"unknown mesh.shape {m['shape']!r}")
     if m["shape"] == "file":

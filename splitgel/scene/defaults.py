@@ -38,8 +38,9 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "faces": ([], "boundary names in contact with the bath (transport scenes)"),
     },
     "mesh": {
-        "shape": ("box", '"box", "layer", "disk" (axisymmetric r-z section) or "file"'),
-        "size": ([1.0, 1.0, 1.0], "lengths of the box / [width, thickness] of a layer / [radius, thickness] of a disk"),
+        "shape": ("box", '"box", "layer", "disk" (axisymmetric r-z section), "annulus" (3-D hex plate swept about z) or "file"'),
+        "size": ([1.0, 1.0, 1.0], "lengths of the box / [width, thickness] of a layer / [radius, thickness] of a disk / "
+                                "[r_in, r_out, height] of an annulus (cells: [n_r, n_theta, n_z])"),
         "cells": ([4, 4, 4], "cells per direction"),
         "element": ("hex", '"hex", "quad", "tet" or "tri" (tri/tet: mechanics-only scenes)'),
         "order": (1, "polynomial order of the displacement (1 or 2)"),
@@ -172,7 +173,7 @@ PHYSICS = ("mechanics", "diffusion", "heat")
 SCHEMES = ("bdf2", "euler")
 CONTINUATIONS = ("parameter", "arclength")
 KINDS = ("3d", "plane_strain", "axisymmetric")
-SHAPES = ("box", "layer", "disk", "file")
+SHAPES = ("box", "layer", "disk", "annulus", "file")
 IMPERFECTIONS = ("none", "random", "surface", "mode")
 ON_LOSS = ("report", "stop", "perturb")
 ELEMENTS = ("hex", "quad", "tet", "tri")
