@@ -38,9 +38,10 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "faces": ([], "boundary names in contact with the bath (transport scenes)"),
     },
     "mesh": {
-        "shape": ("box", '"box", "layer", "disk" (axisymmetric r-z section), "annulus" (3-D hex plate swept about z) or "file"'),
-        "size": ([1.0, 1.0, 1.0], "lengths of the box / [width, thickness] of a layer / [radius, thickness] of a disk / "
-                                "[r_in, r_out, height] of an annulus (cells: [n_r, n_theta, n_z])"),
+        "shape": ("box", '"box", "layer", "disk" (axisymmetric r-z section), "annulus" (3-D hex plate swept '
+                         'about z) or "file"'),
+        "size": ([1.0, 1.0, 1.0], "lengths of the box / [width, thickness] of a layer / [radius, thickness] of a "
+                                  "disk / [r_in, r_out, height] of an annulus (cells: [n_r, n_theta, n_z])"),
         "cells": ([4, 4, 4], "cells per direction"),
         "element": ("hex", '"hex", "quad", "tet" or "tri" (tri/tet: mechanics-only scenes)'),
         "order": (1, "polynomial order of the displacement (1 or 2)"),
