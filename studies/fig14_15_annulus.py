@@ -1,0 +1,277 @@
+"""Figs. 14-15: the swelling annulus buckles out of plane; its wave modes over time.
+
+The maths (docs/annulus.md).  An annular plate (inner radius 50 mm, outer 75 mm, 5 mm
+thick), held at its inner wall, free-swollen at 303 K, is put into a bath at 283 K
+(method 1: the temperature follows at once, the solvent diffuses in through the outer wall,
+the top and the bottom).  The outer ring wants to grow by 3.0673 / 2.2007 = 1.39 while the
+wall holds its inner edge: the hoop direction is compressed and the plate buckles.  Along
+the top outer edge (r = R_o, z = top) the vertical displacement is written as
+
+    u_z(theta, t) = a_0(t) + sum_n A_n(t) cos(n (theta - phi_n(t)))
+
+(:mod:`splitgel.analysis.modes`, least squares on the edge's vertices, n = 0 ... 16).  The
+dominant mode is the largest A_n of n >= 1 once it exceeds ``ONSET`` (below that: 0, no
+wave; n = 0 is the thickening of the plate and its axisymmetric dishing).  A turning
+pattern would show as a steady drift of phi_n of the dominant mode.
+
+The paper's sequence (section 7.3): mode changes within the first ~50 tbar, the third mode
+held for ~500, the fourth by ~700, rotation from ~1500.  tbar = D t / (1 mm)^2.
+
+The scene is ``studies/annulus.toml`` (seeded random imperfection: ``imperfection.seed``);
+each seed runs into ``OUT/seed<k>/``, where this script writes ``modes.csv`` and the
+figures; ``OUT/annulus.json`` has the numbers.
+
+    python studies/fig14_15_annulus.py --out fig14/                       # seeds 1, 2, 3
+    python studies/fig14_15_annulus.py --out fig14/ --seeds 1 --set time.end=100
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+SCENE = HERE / "annulus.toml"
+NMAX = 16
+#: the smallest amplitude (mm) of a wave that counts as one: 1/50 of the thickness
+ONSET = 0.1
+#: the paper's sequence, section 7.3 (tbar, event)
+PAPER = [(50.0, "mode changes within the first ~50"), (500.0, "third mode held for ~500"),
+         (700.0, "fourth mode by ~700"), (1500.0, "rotation from ~1500")]
+
+
+def run_seed(seed: int, out: Path, sets: list[str]):
+    """The run of ``seed`` in ``out`` (resumed from its checkpoint if interrupted)."""
+    import splitgel
+
+    s = out / "summary.json"
+    if s.is_file() and json.loads(s.read_text()).get("status") == "ok":
+        return splitgel.Run(out)
+    resume = (out / "checkpoint" / "manifest.json").is_file()
+    overrides = [f"imperfection.seed={seed}"] + list(sets)
+    try:
+        return splitgel.run(SCENE, out=out, overrides=overrides, resume=resume,
+                            overwrite=not resume and out.exists())
+    except splitgel.NumericalFailure:
+        # a run that stops (max_steps, dt_min) has saved what it reached: analyse that
+        return splitgel.Run(out)
+
+
+def rim_history(run, scene: dict):
+    """``tbar``, the edge's angles and ``u_z(theta, t)`` (frames x nodes) from fields.xdmf."""
+    from splitgel.analysis.modes import edge_nodes
+
+    r_in, r_out, h = scene["mesh"]["size"]
+    n_r, n_t, n_z = scene["mesh"]["cells"]
+    tol = 0.25 * min((r_out - r_in) / n_r, h / n_z)  # well above the imperfection, below a cell
+    t, uz, idx = [], [], None
+    for tb, m in run.fields():
+        if idx is None:
+            idx, theta = edge_nodes(m.points, r_out, h, tol)
+        t.append(tb)
+        uz.append(np.asarray(m.point_data["displacement"])[idx, 2])
+    return np.array(t), theta, np.array(uz)
+
+
+def analyse(run, out: Path) -> dict:
+    """modes.csv, the mode and phase plots of one run; the numbers as a dict."""
+    from splitgel.analysis import modes
+
+    scene = run.summary["resolved"]
+    tbar, theta, uz = rim_history(run, scene)
+    amp, phase = modes.fourier(theta, uz, NMAX)
+    n = modes.dominant(amp, ONSET)
+    L, D = scene["scene"]["length_m"], scene["material"]["D"]
+    t_s = tbar * L**2 / D
+    modes.write_csv(out / "modes.csv", t_s, tbar, amp, n)
+    trans = modes.transitions(tbar, n, hold=2)
+    # the phase of the mode held longest at the end of the run
+    drift = None
+    if n[-1] > 0:
+        k = n.size - 1
+        while k > 0 and n[k - 1] == n[-1]:
+            k -= 1
+        angle, rate = modes.phase_drift(tbar[k:], phase[k:, n[-1]], int(n[-1]))
+        drift = {"mode": int(n[-1]), "from_tbar": float(tbar[k]), "to_tbar": float(tbar[-1]),
+                 "angle_rad": float(angle[-1]), "rate_rad_per_tbar": rate,
+                 "crest_spacing_rad": float(2 * np.pi / n[-1])}
+    _plot_modes(out / "figures", tbar, amp, n, phase, trans, run.path.name)
+    return {"tbar_end": float(tbar[-1]), "frames": int(tbar.size), "edge_nodes": int(theta.size),
+            "transitions": [{"tbar": x.t, "from": x.before, "to": x.after} for x in trans],
+            "final_mode": int(n[-1]), "final_amplitudes": {str(k): float(a) for k, a in enumerate(amp[-1])},
+            "max_wave_amplitude": float(amp[:, 1:].max()), "drift": drift, "_tbar": tbar, "_n": n}
+
+
+def _figure(size):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _plot_modes(folder: Path, tbar, amp, n, phase, trans, label):
+    folder.mkdir(parents=True, exist_ok=True)
+    fig = _figure((7.0, 8.0))
+    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
+    pos = tbar > 0
+    for k in range(1, 9):
+        ax1.semilogx(tbar[pos], amp[pos, k], label=f"n = {k}")
+    ax1.semilogx(tbar[pos], amp[pos, 0], "k:", label="n = 0")
+    ax1.axhline(ONSET, color="0.5", lw=0.7, ls="--")
+    ax1.set_ylabel("A_n on the top outer edge (mm)")
+    ax1.legend(fontsize=7, ncol=3)
+    ax2.semilogx(tbar[pos], n[pos], "o-", ms=2, label="splitgel: dominant n")
+    for tb, what in PAPER:
+        ax2.axvline(tb, color="C3", lw=0.8, ls=":")
+        ax2.text(tb, 0.3, what, rotation=90, fontsize=6, color="C3", va="bottom")
+    ax2.plot([500, 700], [3, 3], "s-", color="C3", ms=3, label="paper: n = 3 (~500)")
+    ax2.plot([700, 1500], [4, 4], "s-", color="C1", ms=3, label="paper: n = 4 (from ~700)")
+    ax2.set_ylabel("dominant mode")
+    ax2.legend(fontsize=7)
+    for x in trans:
+        ax2.axvline(x.t, color="0.6", lw=0.5)
+    for k in sorted(set(n[n > 0])):
+        sel = pos & (n == k)
+        ax3.semilogx(tbar[sel], np.degrees(phase[sel, k]), ".", ms=3, label=f"phi_{k} while n = {k}")
+    ax3.set_ylabel("crest angle phi_n (deg)")
+    ax3.set_xlabel("tbar = D t / (1 mm)^2")
+    ax3.legend(fontsize=7)
+    fig.suptitle(f"annulus {label}: rim modes (dashed: onset {ONSET} mm)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(folder / "modes.png", dpi=130)
+
+
+def snapshots(run, times, folder: Path) -> list[float]:
+    """Fig. 14: u_z on the deformed top surface at the frames nearest ``times``."""
+    from matplotlib.collections import PolyCollection
+
+    scene = run.summary["resolved"]
+    h = scene["mesh"]["size"][2]
+    frames = list(run.fields())
+    tb = np.array([f[0] for f in frames])
+    picks = sorted({int(np.argmin(np.abs(tb - t))) for t in times})
+    cols = min(3, len(picks))
+    rows = -(-len(picks) // cols)
+    fig = _figure((4.0 * cols, 3.8 * rows))
+    for k, i in enumerate(picks):
+        t, m = frames[i]
+        ax = fig.add_subplot(rows, cols, k + 1)
+        hexes = m.cells[0].data
+        p = m.points + np.asarray(m.point_data["displacement"])
+        uz = np.asarray(m.point_data["displacement"])[:, 2]
+        # the top face of each hex: the 4 vertices at z = h in the mesh state
+        top = [c[np.abs(m.points[c, 2] - h) < 0.25 * h / scene["mesh"]["cells"][2]] for c in hexes]
+        top = [c for c in top if c.size == 4]
+        polys = [p[_ring(c, m.points), :2] for c in top]
+        vals = [uz[c].mean() for c in top]
+        pc = PolyCollection(polys, array=np.array(vals), cmap="RdBu_r", edgecolors="none")
+        vmax = max(np.abs(vals).max(), 1e-12)
+        pc.set_clim(-vmax, vmax)
+        ax.add_collection(pc)
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.set_title(f"tbar = {t:.4g}", fontsize=8)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        fig.colorbar(pc, ax=ax, shrink=0.7, label="u_z (mm)")
+    fig.suptitle("Fig. 14: u_z on the deformed annulus, top view (full history: fields.xdmf)", fontsize=9)
+    fig.tight_layout()
+    folder.mkdir(parents=True, exist_ok=True)
+    fig.savefig(folder / "fig14_uz_snapshots.png", dpi=130)
+    return [float(tb[i]) for i in picks]
+
+
+def _ring(c, points):
+    """The 4 vertices of a top face in order round it (by angle about their centre)."""
+    q = points[c, :2]
+    a = np.arctan2(q[:, 1] - q[:, 1].mean(), q[:, 0] - q[:, 0].mean())
+    return c[np.argsort(a)]
+
+
+def probes_figure(run, folder: Path) -> list[str]:
+    """Fig. 15: von Mises stress and u_z against time at the scene's probes."""
+    h = run.history
+    names = sorted({c.split(".")[0] for c in h.columns if c.endswith(".uz")})
+    fig = _figure((7.0, 6.0))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    pos = h["tbar"] > 0
+    pts = run.summary["resolved"]["output"]["probes"]
+    for name in names:
+        lab = f"{name} {pts[name]}"
+        ax1.semilogx(h["tbar"][pos], h[f"{name}.mises"][pos], label=lab)
+        ax2.semilogx(h["tbar"][pos], h[f"{name}.uz"][pos], label=lab)
+    ax1.set_ylabel("von Mises (kT/nu)")
+    ax2.set_ylabel("u_z (mm)")
+    ax2.set_xlabel("tbar = D t / (1 mm)^2")
+    ax1.legend(fontsize=7)
+    ax1.set_title("Fig. 15: probes (mesh coordinates, mm)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(folder / "fig15_probes.png", dpi=130)
+    return names
+
+
+def main(out_dir, seeds=(1, 2, 3), sets=None) -> dict:
+    """Run (or read) one annulus per seed; write modes.csv and Figs. 14-15 per run, a summary figure."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    result = {}
+    fig = _figure((7.0, 3.6))
+    ax = fig.add_subplot()
+    for seed in seeds:
+        folder = out / f"seed{seed}"
+        run = run_seed(seed, folder, list(sets or []))
+        res = analyse(run, folder)
+        tbar, n = res.pop("_tbar"), res.pop("_n")
+        # the check: the plate buckled out of plane, far beyond its imperfection
+        amp0 = run.summary["resolved"]["imperfection"]["amplitude"]
+        res["buckled"] = bool(res["max_wave_amplitude"] > max(ONSET, 10 * amp0))
+        times = [x["tbar"] for x in res["transitions"]] + [float(tbar[-1])]
+        res["snapshots_tbar"] = snapshots(run, times, folder / "figures")
+        res["probes"] = probes_figure(run, folder / "figures")
+        res.update(status=run.status, message=run.summary.get("message", ""), steps=run.summary.get("steps"),
+                   wall_time_s=run.summary.get("wall_time_s"))
+        pos = tbar > 0
+        ax.semilogx(tbar[pos], n[pos] + 0.05 * (seed - 1), "-", lw=1, label=f"seed {seed}")
+        result[f"seed{seed}"] = res
+    ax.plot([500, 700], [3, 3], "s-", color="k", ms=3, label="paper: n = 3, then 4 by ~700")
+    ax.plot([700, 1500], [4, 4], "s-", color="k", ms=3)
+    ax.axvline(50, color="k", ls=":", lw=0.7)
+    ax.axvline(1500, color="k", ls="--", lw=0.7)
+    ax.set_xlabel("tbar = D t / (1 mm)^2")
+    ax.set_ylabel("dominant mode n")
+    ax.set_title("annulus: dominant rim mode by seed; dotted: paper's early changes, dashed: its rotation", fontsize=8)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "modes_by_seed.png", dpi=130)
+    (out / "annulus.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def _cli(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="fig14_15", help="output folder")
+    p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="imperfection seeds")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
+    args = p.parse_args(argv)
+    from splitgel.errors import InputError
+
+    try:
+        res = main(args.out, args.seeds, args.sets)
+    except InputError as exc:
+        sys.stderr.write(f"fig14_15_annulus: error: {exc}\n")
+        return 2
+    print(json.dumps(res, indent=1))
+    if not all(r["buckled"] for r in res.values()):
+        sys.stderr.write("fig14_15_annulus: check failed: a run did not buckle out of plane\n")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_cli())
