@@ -50,7 +50,8 @@ def run(out, quick: bool = False):
             r = splitgel.Run(folder)
         wall = time.perf_counter() - t0
         res = study.analyse(r, folder)
-        tbar, n = res.pop("_tbar"), res.pop("_n")
+        tbar = res.pop("_tbar")
+        res.pop("_n")
         amp = np.loadtxt(folder / "modes.csv", delimiter=",", skiprows=1)[:, 2:-1]
         early = (tbar > 0) & (tbar <= EARLY)
         axisym = float((amp[early, 1:].max(1) / np.maximum(amp[early, 0], 1e-300)).max()) if early.any() else np.nan
