@@ -44,12 +44,12 @@ PAPER = [(50.0, "mode changes within the first ~50"), (500.0, "third mode held f
          (700.0, "fourth mode by ~700"), (1500.0, "rotation from ~1500")]
 
 
-def run_seed(seed: int, out: Path, sets: list[str]):
-    """The run of ``seed`` in ``out`` (resumed from its checkpoint if interrupted)."""
+def run_seed(seed: int, out: Path, sets: list[str], run: bool = True):
+    """The run of ``seed`` in ``out`` (resumed from its checkpoint if interrupted; ``run=False``: as it is)."""
     import splitgel
 
     s = out / "summary.json"
-    if s.is_file() and json.loads(s.read_text()).get("status") == "ok":
+    if not run or (s.is_file() and json.loads(s.read_text()).get("status") == "ok"):
         return splitgel.Run(out)
     resume = (out / "checkpoint" / "manifest.json").is_file()
     overrides = [f"imperfection.seed={seed}"] + list(sets)
@@ -83,7 +83,8 @@ def analyse(run, out: Path) -> dict:
 
     scene = run.summary["resolved"]
     tbar, theta, uz = rim_history(run, scene)
-    amp, phase = modes.fourier(theta, uz, NMAX)
+    # a coarse mesh resolves fewer modes (2 n + 1 samples for n): modes.csv then stops below 16
+    amp, phase = modes.fourier(theta, uz, min(NMAX, (theta.size - 1) // 2))
     n = modes.dominant(amp, ONSET)
     L, D = scene["scene"]["length_m"], scene["material"]["D"]
     t_s = tbar * L**2 / D
@@ -120,7 +121,7 @@ def _plot_modes(folder: Path, tbar, amp, n, phase, trans, label):
     fig = _figure((7.0, 8.0))
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
     pos = tbar > 0
-    for k in range(1, 9):
+    for k in range(1, min(9, amp.shape[1])):
         ax1.semilogx(tbar[pos], amp[pos, k], label=f"n = {k}")
     ax1.semilogx(tbar[pos], amp[pos, 0], "k:", label="n = 0")
     ax1.axhline(ONSET, color="0.5", lw=0.7, ls="--")
@@ -216,8 +217,11 @@ def probes_figure(run, folder: Path) -> list[str]:
     return names
 
 
-def main(out_dir, seeds=(1, 2, 3), sets=None) -> dict:
-    """Run (or read) one annulus per seed; write modes.csv and Figs. 14-15 per run, a summary figure."""
+def main(out_dir, seeds=(1, 2, 3), sets=None, run: bool = True) -> dict:
+    """Run (or read) one annulus per seed; write modes.csv and Figs. 14-15 per run, a summary figure.
+
+    ``run=False`` analyses the run folders as they are (e.g. a long run stopped part-way).
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     result = {}
@@ -225,7 +229,7 @@ def main(out_dir, seeds=(1, 2, 3), sets=None) -> dict:
     ax = fig.add_subplot()
     for seed in seeds:
         folder = out / f"seed{seed}"
-        run = run_seed(seed, folder, list(sets or []))
+        run = run_seed(seed, folder, list(sets or []), run)
         res = analyse(run, folder)
         tbar, n = res.pop("_tbar"), res.pop("_n")
         # the check: the plate buckled out of plane, far beyond its imperfection
@@ -258,11 +262,12 @@ def _cli(argv=None) -> int:
     p.add_argument("--out", default="fig14_15", help="output folder")
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="imperfection seeds")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--no-run", action="store_true", help="analyse the run folders as they are")
     args = p.parse_args(argv)
     from splitgel.errors import InputError
 
     try:
-        res = main(args.out, args.seeds, args.sets)
+        res = main(args.out, args.seeds, args.sets, not args.no_run)
     except InputError as exc:
         sys.stderr.write(f"fig14_15_annulus: error: {exc}\n")
         return 2

@@ -154,3 +154,29 @@ def test_edge_nodes_and_csv(tmp_path):
     modes.write_csv(tmp_path / "modes.csv", [0.0, 1.0], [0.0, 0.1], amp, [0, 2])
     lines = (tmp_path / "modes.csv").read_text().splitlines()
     assert lines[0] == "t_s,tbar,A0,A1,A2,dominant" and lines[2].endswith(",2")
+
+
+def test_annulus_scene_smoke(tmp_path):
+    """A few steps of studies/annulus.toml on a coarse mesh: it runs, conserves solvent, and the
+    rim analysis sees the plate thicken (n = 0, u_z > 0 on top) with no wave yet."""
+    import fig14_15_annulus as study
+
+    import splitgel
+
+    sets = ["mesh.cells=[1, 12, 1]", "time.end=0.02", "output.every=1", "output.figures=false"]
+    r = splitgel.run(study.SCENE, out=tmp_path / "a", overrides=sets, quiet=True)
+    assert r.status == "ok", r.summary["message"]
+    # relative to the inflow so far, which is small this early (2e-5 measured at tbar 0.02; 1e-9 by tbar 5
+    # in the full run): a transport that lost the seam or a face would be off by O(1)
+    assert abs(r.summary["mass_error"]) < 1e-4
+    res = study.analyse(r, tmp_path / "a")
+    tbar, n = res.pop("_tbar"), res.pop("_n")
+    assert res["edge_nodes"] == 12 and tbar.size == r.summary["steps"] + 1
+    assert np.all(n == 0) and res["transitions"] == []
+    amp = np.loadtxt(tmp_path / "a" / "modes.csv", delimiter=",", skiprows=1)
+    assert amp.shape == (tbar.size, 2 + 6 + 1)  # 12 edge nodes resolve n = 0 ... 5
+    # the top swells upward; the u_z the probes record is the same field the edge analysis reads
+    a0 = amp[-1, 2]
+    assert a0 > 0 and res["max_wave_amplitude"] < 0.5 * a0
+    h = r.history
+    assert h["rim0.uz"].iloc[-1] > 0
