@@ -160,7 +160,6 @@ def test_annulus_scene_smoke(tmp_path):
     """A few steps of studies/annulus.toml on a coarse mesh: it runs, conserves solvent, and the
     rim analysis sees the plate thicken (n = 0, u_z > 0 on top) with no wave yet."""
     import fig14_15_annulus as study
-
     import splitgel
 
     sets = ["mesh.cells=[1, 12, 1]", "time.end=0.02", "output.every=1", "output.figures=false"]
