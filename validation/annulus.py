@@ -4,10 +4,11 @@
 cells around) run to ``END`` tbar: the rim's vertical displacement u_z(theta) is analysed
 as in ``studies/fig14_15_annulus.py`` (modes.csv in the run folder).  Checked:
 
-- before buckling the plate is axisymmetric: the largest wave amplitude (n >= 1) on the top
-  outer edge stays below 1 % of the n = 0 part (thickening) in the first ``EARLY`` tbar;
-- it buckles: a wave (n >= 1) grows beyond the onset amplitude of the study (0.1 mm) and
-  beyond 10 x the imperfection;
+- it buckles: a wave (n >= 1) on the top outer edge grows beyond 10 x the imperfection
+  (1 mm, a fifth of the thickness);
+- out of proportion with the plate's thickening: the largest wave over the n = 0 part grows
+  by more than ``GROWTH`` from the first ``EARLY`` tbar (where the waves are the linear
+  response to the random imperfection, of the order of the thickening itself) to the end;
 - solvent is conserved: ``mass_error`` of the run below 1e-6.
 
 The mode numbers and times are reported, not checked: they need the fine mesh.
@@ -25,8 +26,10 @@ DESCRIPTION = "Figs. 14-15 annulus on a coarse Q2 mesh: axisymmetric at first, t
 
 ROOT = Path(__file__).resolve().parent.parent
 COARSE = ["mesh.cells=[2, 24, 2]", "output.checkpoint_every=0", "output.figures=false"]
-END = 200.0
+#: the coarse plate buckles at tbar ~ 45-55 (a wave of 1.5 mm at 57, measured)
+END = 60.0
 EARLY = 5.0
+GROWTH = 5.0
 
 
 def run(out, quick: bool = False):
@@ -40,7 +43,7 @@ def run(out, quick: bool = False):
         sys.path.insert(0, studies)
     import fig14_15_annulus as study  # noqa: PLC0415  (the study's own analysis)
 
-    end = END / 2 if quick else END
+    end = END  # quick or not: the case is the buckling, which needs the whole window
     with tempfile.TemporaryDirectory() as work:
         folder = Path(work) / "annulus"
         t0 = time.perf_counter()
@@ -54,18 +57,20 @@ def run(out, quick: bool = False):
         res.pop("_n")
         amp = np.loadtxt(folder / "modes.csv", delimiter=",", skiprows=1)[:, 2:-1]
         early = (tbar > 0) & (tbar <= EARLY)
-        axisym = float((amp[early, 1:].max(1) / np.maximum(amp[early, 0], 1e-300)).max()) if early.any() else np.nan
+        ratio = amp[:, 1:].max(1) / np.maximum(amp[:, 0], 1e-300)
+        axisym = float(ratio[early].max()) if early.any() else np.nan
         a0 = r.summary["resolved"]["imperfection"]["amplitude"]
         mass = r.summary.get("mass_error")
         row = {"cells": "2 x 24 x 2 Q2", "tbar_end": res["tbar_end"], "status": r.status,
-               "steps": r.summary.get("steps"), "early_wave_over_n0": axisym,
+               "steps": r.summary.get("steps"), "early_wave_over_n0": axisym, "final_wave_over_n0": float(ratio[-1]),
                "max_wave_mm": res["max_wave_amplitude"], "final_mode": res["final_mode"],
                "transitions": "; ".join(f"{x['from']}->{x['to']} at {x['tbar']:.4g}" for x in res["transitions"]),
                "mass_error": mass, "wall_time_s": wall}
-    passed = bool(axisym < 0.01 and res["max_wave_amplitude"] > max(study.ONSET, 10 * a0)
+    passed = bool(ratio[-1] > GROWTH * axisym and res["max_wave_amplitude"] > max(study.ONSET, 10 * a0)
                   and mass is not None and abs(mass) < 1e-6)
     summary = (f"Coarse annulus (2 x 24 x 2 Q2) to tbar {row['tbar_end']:.4g} ({row['status']}, {row['steps']} steps, "
-               f"{wall:.0f} s): early wave/n0 {axisym:.2g} (< 0.01), largest wave {row['max_wave_mm']:.3g} mm "
+               f"{wall:.0f} s): wave/n0 {axisym:.2g} early, {ratio[-1]:.3g} at the end (> {GROWTH:g} x), "
+               f"largest wave {row['max_wave_mm']:.3g} mm "
                f"(> {max(study.ONSET, 10 * a0):g}), final mode {row['final_mode']}, transitions "
                f"[{row['transitions']}], mass error {mass}.")
     return Report(NAME, [row], summary=summary, passed=passed)
