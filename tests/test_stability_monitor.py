@@ -159,11 +159,10 @@ def test_stability_keys_are_checked(stab, match):
         _scene(**stab)
 
 
-def test_monitor_is_off_by_default_and_refused_for_transient_scenes():
+def test_monitor_is_off_by_default_and_needs_the_mechanics():
     assert resolve({"scene": {"physics": ["mechanics"]}, "load": {"T": [300.0]}})["stability"]["monitor"] is False
-    with pytest.raises(InputError, match="static scenes"):
-        resolve({"scene": {"physics": ["mechanics", "diffusion"]}, "bath": {"faces": ["xmax"]},
-                 "stability": {"monitor": True}})
+    with pytest.raises(InputError, match="needs \"mechanics\""):
+        resolve({"scene": {"physics": ["heat"]}, "bath": {"faces": ["xmax"]}, "stability": {"monitor": True}})
 
 
 def test_critical_mode_is_written_into_fields_xdmf(tmp_path):

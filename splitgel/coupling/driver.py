@@ -263,6 +263,17 @@ class OperatorSplit:
         self.mu_scale = mu_scale if mu_scale is not None else abs(mu_bath - mu_init)
         self.T_scale = T_scale if T_scale is not None else (
             abs(T_bath - T_init) if T_bath is not None and T_init is not None else 0.0)
+        #: a displacement added to the next step's starting point (see :meth:`perturb`)
+        self._kick = None
+
+    def perturb(self, du) -> None:
+        """Add ``du`` to the displacement the next step starts from.
+
+        Branch switching (``stability.on_loss = "perturb"``): at an unstable equilibrium the
+        mechanics' Newton solve starts off the fundamental branch, along the critical mode.
+        The accepted states stay equilibria; only the start of the next solve moves.
+        """
+        self._kick = np.asarray(du, float)
 
     # -- the generator -------------------------------------------------------
     def initial_state(self, u0, mu0, T0) -> CoupledState:
@@ -286,6 +297,8 @@ class OperatorSplit:
             if c.max_steps and state.step >= c.max_steps:
                 raise NumericalFailure(self._budget_message(state), {"t": state.t, "quantity": "steps"})
             dt = min(state.dt, c.dt_max, c.t_end - state.t)
+            if self._kick is not None:
+                state, self._kick = replace(state, u=state.u + self._kick), None
             new, stats, dt, err, k = self._attempt(state, dt)
             new.dt = self._next_dt(state, new, stats, dt, err, k)
             self._record(new, stats, dt, err)

@@ -124,6 +124,56 @@ def lowest_eigenvalues(K, M, free, modes=3, max_shifts=40):
     return w, vec, negative
 
 
+def mode_region(basis, mode, names=None, boundaries=None) -> dict:
+    """Where a mode shape lives: its peak and the bounding box of where it is above half its peak.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        The vector displacement basis the mode is a dof vector of.
+    mode : ndarray (ndofs,)
+    names, boundaries : optional
+        Boundary names and the mesh's ``boundaries``: the region also lists the named
+        boundaries that carry nodes within the half-peak set.
+
+    Returns
+    -------
+    dict
+        ``peak`` (coordinates of the node of largest |phi|), ``box`` ([lo, hi] of the nodes
+        with |phi| >= half the peak) and ``boundaries`` (names touching that set).
+    """
+    dim = basis.mesh.dim()
+    x = basis.doflocs  # (dim, ndofs): the location of each scalar dof
+    mag = np.abs(np.asarray(mode, float))
+    # the vector dofs are interleaved (location j carries dofs dim j ... dim j + dim - 1):
+    # the length of the vector at each location
+    comp = np.sqrt(sum(mag[k::dim] ** 2 for k in range(dim)))
+    pts = x[:, ::dim]
+    i = int(np.argmax(comp))
+    big = comp >= 0.5 * comp[i]
+    out = {"peak": pts[:, i].tolist(), "box": [pts[:, big].min(axis=1).tolist(), pts[:, big].max(axis=1).tolist()],
+           "boundaries": []}
+    if boundaries:
+        close = set(np.flatnonzero(big))
+        for name in names or sorted(boundaries):
+            fdofs = basis.get_dofs(np.asarray(boundaries[name])).flatten()
+            if close & set((np.asarray(fdofs) // dim).tolist()):
+                out["boundaries"].append(name)
+    return out
+
+
+def describe_region(region: dict) -> str:
+    """One line for a log or a message: ``peak near (x, y, z), half-peak box ..., on top, xmax``."""
+    def fmt(v):
+        return "(" + ", ".join(f"{c:.3g}" for c in v) + ")"
+
+    text = f"mode peaks at {fmt(region['peak'])}, above half its peak within {fmt(region['box'][0])}-" \
+           f"{fmt(region['box'][1])}"
+    if region.get("boundaries"):
+        text += f", touching {', '.join(region['boundaries'])}"
+    return text
+
+
 class StabilityMonitor:
     """``lambda_min`` at the converged points of a static path (``stability.*`` keys).
 
@@ -182,7 +232,7 @@ class StabilityMonitor:
         (l0, v0, t0, n0), (l1, v1, t1, n1) = before, after
         k = abs(n1 - n0)
         if t0 is None or t1 is None:
-            kind = "unclassified (no arc-length tangent)"
+            kind = "not classified (no load-path tangent: parameter stepping or a transient run)"
         elif t0 * t1 <= 0 or min(abs(t0), abs(t1)) <= 1e-6:
             # a located fold has dparam/ds ~ 1e-10 of either sign: it counts as a sign change
             kind = "limit point" if k == 1 else f"limit point and {k - 1} bifurcation(s)"

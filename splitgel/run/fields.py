@@ -53,6 +53,10 @@ class FieldTransfer:
         return self.mech.solve(self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath), u0,
                                looseness=looseness)
 
+    def tangent(self, u, mu, T):
+        """The drained tangent at the fields the solve used (the stability monitor's operator)."""
+        return self.mech.tangent(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
+
     def cell_fields(self, u, mu, T):
         return self.mech.cell_fields(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
 

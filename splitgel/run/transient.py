@@ -30,6 +30,114 @@ from .static import build_mechanics
 log = logging.getLogger(__name__)
 
 
+class TransientStability:
+    """``stability.*`` in a transient run: the drained tangent's lowest eigenvalues every N steps.
+
+    At every ``stability.every``-th accepted step the accepted state's drained tangent
+    (at its mu and T) is checked by :class:`~splitgel.mechanics.stability.StabilityMonitor`.
+    A change of the number of negative eigenvalues is an event (``loss`` or ``regain``),
+    logged with the time, lambda_min and the region of the critical mode, and listed in
+    summary.json under ``stability.losses`` (as for static paths).  ``on_loss``:
+    ``"report"`` goes on; ``"stop"`` ends the run after that step (status ok);
+    ``"perturb"`` adds ``perturb_amplitude`` x the critical mode (largest component 1) to
+    the displacement the next step starts from.
+    """
+
+    def __init__(self, scene: dict, mech, time_scale_s: float):
+        from ..mechanics.stability import StabilityMonitor
+        from ..mesh.imperfection import smallest_edge
+
+        st = scene["stability"]
+        self.every, self.on_loss = int(st["every"]), st["on_loss"]
+        self.monitor = StabilityMonitor(mech, every=1, modes=st["modes"])
+        self.mech, self.time_scale_s = mech, time_scale_s
+        self.amplitude = st["perturb_amplitude"] or 1e-3 * smallest_edge(mech.mesh)
+        #: the loss that ends the run (on_loss = "stop")
+        self.stopped = None
+        #: the displacement to add before the next step (on_loss = "perturb")
+        self.kick = None
+
+    def columns(self, state: CoupledState) -> dict:
+        """The history cells of this state (empty where not computed); acts on a new loss."""
+        from ..mechanics.stability import describe_region, mode_region
+
+        if state.step % self.every:
+            return {"stability.lambda_min": None, "stability.negative": None}
+        seen = len(self.monitor.losses)
+        first = self.monitor.last is None
+        lam = self.monitor(state.u, state.mu, state.T, value=state.t)
+        if first and self.monitor.negative:
+            # nothing before it to compare with: a state that is unstable when first seen is a loss too
+            self.monitor.losses.append({"event": "loss", "kind": "unstable when first monitored", "from": None,
+                                        "to": state.t, "lambda_min": [None, lam],
+                                        "negative": [None, self.monitor.negative]})
+        for ev in self.monitor.losses[seen:]:
+            ev["region"] = mode_region(self.mech.basis, self.monitor.mode, boundaries=self.mech.mesh.boundaries)
+            ev.update(tbar=state.t, t_s=state.t * self.time_scale_s, step=state.step)
+            log.warning("stability %s at tbar = %.6g (step %d): lambda_min = %.4g, %s negative eigenvalue(s); %s",
+                        ev["event"], state.t, state.step, lam, self.monitor.negative, describe_region(ev["region"]))
+            if ev["event"] != "loss" or self.stopped is not None:
+                continue
+            if self.on_loss == "stop":
+                self.stopped = ev
+            elif self.on_loss == "perturb":
+                ev["perturbed"] = self.amplitude
+                log.info("stability.on_loss = perturb: the next step starts %.3g along the critical mode",
+                         self.amplitude)
+                self.kick = self.amplitude * self.monitor.mode
+        return {"stability.lambda_min": lam, "stability.negative": self.monitor.negative}
+
+    def take_kick(self):
+        """The displacement to add before the next step (None: none), once."""
+        k, self.kick = self.kick, None
+        return k
+
+    def summary(self) -> dict:
+        return {"losses": self.monitor.losses}
+
+
+def diagnose(mech, state: CoupledState, start: CoupledState | None = None) -> str:
+    """What the drained tangent says about a state where the run failed: one sentence.
+
+    A failure after a loss of positive definiteness is a mechanical instability, not a
+    numerical accident; the sentence names the lowest eigenvalue and where its mode lives.
+    A lowest eigenvalue far below that of ``start`` (the run's first state) means the state
+    is near a limit point of the drained equilibrium: the branch it follows ends there.
+    Empty when the mesh is too large for the eigenvalue solve or the solve fails.
+    """
+    from ..mechanics.stability import describe_region, lowest_eigenvalues, mass_matrix, mode_region
+
+    if mech.ndofs > DIAGNOSE_MAX_DOFS:
+        return ""
+    M = mass_matrix(mech)
+
+    def lowest(s):
+        w, vec, neg = lowest_eigenvalues(mech.tangent(s.u, s.mu, s.T), M, mech.free, modes=1)
+        return float(w[0]), vec[:, 0], neg
+
+    try:
+        lam, mode, neg = lowest(state)
+        lam0 = lowest(start)[0] if start is not None and start is not state else None
+    except Exception as exc:  # noqa: BLE001 - a diagnosis must not hide the failure it explains
+        log.debug("no stability diagnosis: %s", exc)
+        return ""
+    region = describe_region(mode_region(mech.basis, mode, boundaries=mech.mesh.boundaries))
+    if lam > 0 and not neg:
+        text = f"the drained tangent of the last accepted state is positive definite (lambda_min = {lam:.3g}"
+        if lam0 is not None and lam0 > 0 and lam < NEAR_FOLD * lam0:
+            return (text + f", down from {lam0:.3g} at tbar = {start.t:.6g}): the drained equilibrium is close to a "
+                    f"limit point, where the branch it follows ends; {region}")
+        return text + "): not a mechanical instability"
+    return (f"the mechanics lost stability: the drained tangent of the last accepted state has lambda_min = "
+            f"{lam:.3g} ({neg if neg is not None else 'some'} negative eigenvalue(s)); {region}")
+
+
+#: lambda_min below this fraction of its value at the start reads as the approach to a limit point
+NEAR_FOLD = 0.02
+#: the failure diagnosis solves an eigenproblem up to this size (shift-invert with a direct factorisation)
+DIAGNOSE_MAX_DOFS = 60000
+
+
 class TransientRun:
     """Everything a transient scene builds, and the initial fields."""
 
@@ -89,6 +197,8 @@ class TransientRun:
                                                 abs(mu_bath - bath_jump_mu(F0, T1, gel, free_axis(scene)))),
                                    T_scale=abs(T1 - T0))
         self.time_scale_s = scene["scene"]["length_m"] ** 2 / gel.D
+        self.stability = TransientStability(scene, self.mech, self.time_scale_s) \
+            if self.has_mech and scene["stability"]["monitor"] else None
 
     def initial_state(self) -> CoupledState:
         u0 = None if self.has_mech else np.zeros(1)
@@ -122,6 +232,8 @@ class TransientRun:
         row.update(Probes.columns(self.probe_values(state)))
         if self.has_diff:
             row["mass_error"] = state.mass_error
+        if self.stability is not None:
+            row.update(self.stability.columns(state))
         return row
 
 
@@ -156,8 +268,11 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
         progress.update(f"tbar = {s.t:.4g} / {scene['time']['end']:g}  dt = {s.stats.dt:.3g}  "
                         f"fs {s.stats.fs_iterations}  newton {s.stats.newton_iterations}")
         yield s
-        if stop.requested:
+        if stop.requested or (tr.stability is not None and tr.stability.stopped is not None):
             return
+        kick = tr.stability.take_kick() if tr.stability is not None else None
+        if kick is not None:
+            tr.split.perturb(kick)
 
 
 def run_transient(scene: dict, out, progress, resume: bool = False, source: dict | None = None) -> dict:
@@ -216,9 +331,18 @@ def iter_transient(scene: dict, out, progress, resume: bool = False, source: dic
         t_last = box["last"].t
         message = (f"reached equilibrium at tbar = {t_last:.6g}" if t_last < scene["time"]["end"] * (1 - 1e-12)
                    else f"reached time.end = {scene['time']['end']:g}")
+        lost = tr.stability.stopped if tr.stability is not None else None
+        if lost is not None:
+            from ..mechanics.stability import describe_region
+
+            message = (f"stopped at the first loss of stability (stability.on_loss = stop) at tbar = "
+                       f"{lost['tbar']:.6g}: lambda_min = {lost['lambda_min'][1]:.3g}, {lost['negative'][1]} negative "
+                       f"eigenvalue(s) ({lost['kind']}); {describe_region(lost['region'])}")
     except NumericalFailure as exc:
         status = "failed"
-        message = f"{exc}; saved up to tbar = {box['last'].t:.6g} (checkpoint, history, fields)"
+        why = diagnose(tr.mech, box["last"], state) if tr.has_mech else ""
+        message = (f"{exc}; saved up to tbar = {box['last'].t:.6g} (checkpoint, history, fields)"
+                   + (f"; {why}" if why else ""))
         log.info(message)
         ended = exc
     except KeyboardInterrupt as exc:
@@ -256,6 +380,8 @@ def iter_transient(scene: dict, out, progress, resume: bool = False, source: dic
         extra["linear_solver"] = tr.mech.linear_choice
     if tr.has_diff:
         extra["mass_error"] = last.mass_error
+    if tr.stability is not None:
+        extra["stability"] = tr.stability.summary()
     summary = rd.write_summary(status, message, last.step, final, probes, **extra)
     if outcfg["figures"]:
         from .figures import history_figure

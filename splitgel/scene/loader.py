@@ -258,7 +258,7 @@ def _check_values(doc: dict) -> None:
     if doc["load"]["T"] and doc["load"]["mu"]:
         raise InputError("give load.T or load.mu, not both")
     _check_continuation(doc["load"])
-    _check_stability(doc["stability"], transient)
+    _check_stability(doc["stability"], "mechanics" in phys)
     _check_imperfection(doc["imperfection"], dim, phys == ["mechanics"] and not doc["bath"]["faces"])
     if "diffusion" in phys:
         _check_bath_has_equilibrium(doc)
@@ -301,8 +301,10 @@ def _check_continuation(load):
                              f"start != end, got {rng!r}")
 
 
-def _check_stability(st, transient):
+def _check_stability(st, has_mechanics):
     """``stability.*``: ``on_loss`` one of :data:`ON_LOSS`; counts and amplitudes in range."""
+    if st["monitor"] and not has_mechanics:
+        raise InputError('stability.monitor needs "mechanics" in scene.physics (it checks the mechanics\' tangent)')
     if st["on_loss"] not in ON_LOSS:
         raise InputError(f'stability.on_loss must be "report" (log the loss and list it in summary.json), '
                          f'"stop" (end the run or path at the first loss) or "perturb" (add '
@@ -312,9 +314,6 @@ def _check_stability(st, transient):
     if not _is_number(st["perturb_amplitude"]) or st["perturb_amplitude"] < 0:
         raise InputError(f"stability.perturb_amplitude must be >= 0 (mesh length units; 0: 1e-3 x the smallest "
                          f"cell), got {st['perturb_amplitude']!r}")
-    if st["monitor"] and transient:
-        raise InputError("stability.monitor applies to static scenes so far (transient monitoring is not "
-                         "implemented)")
 
 
 def _check_imperfection(imp, dim, no_bath):
