@@ -107,6 +107,41 @@ def analyse(run, out: Path) -> dict:
             "max_wave_amplitude": float(amp[:, 1:].max()), "drift": drift, "_tbar": tbar, "_n": n}
 
 
+def critical_modes(folder: Path, modes: int = 6) -> dict:
+    """Our own prediction of the onset mode: the lowest eigenpairs of the drained tangent.
+
+    At the state checkpointed in ``folder`` (the perfect annulus stopped by the stability
+    monitor at its first loss, ``stability.on_loss = "stop"``), ``K phi = lambda M phi`` as in
+    :mod:`splitgel.mechanics.stability`; each mode's u_z on the top outer edge is Fourier
+    analysed, and its wave number is that of its largest amplitude (n = 0 included).  A
+    rotationally symmetric mesh gives the n >= 1 modes in pairs (cos and sin).
+    """
+    import splitgel
+    from splitgel.analysis.modes import edge_nodes, fourier
+    from splitgel.mechanics.stability import lowest_eigenvalues, mass_matrix
+    from splitgel.run import checkpoint
+    from splitgel.run.transient import TransientRun
+
+    run = splitgel.Run(folder)
+    scene = run.summary["resolved"]
+    arrays, meta = checkpoint.read(Path(folder) / "checkpoint")
+    tr = TransientRun(scene)
+    state = tr.state_from_checkpoint(arrays, meta)
+    w, vec, neg = lowest_eigenvalues(tr.mech.tangent(state.u, state.mu, state.T), mass_matrix(tr.mech),
+                                     tr.mech.free, modes)
+    r_in, r_out, h = scene["mesh"]["size"]
+    idx, theta = edge_nodes(tr.mesh.p.T, r_out, h, 0.25 * h / scene["mesh"]["cells"][2])
+    out = []
+    for k in range(len(w)):
+        phi = tr.mech.nodal_displacement(vec[:, k])
+        amp, _ = fourier(theta, phi[idx, 2], min(NMAX, (theta.size - 1) // 2))
+        # out of plane: the rim's u_z against the largest displacement anywhere
+        share = float(np.abs(phi[idx, 2]).max() / np.abs(phi).max())
+        out.append({"lambda": float(w[k]), "n": int(np.argmax(amp)), "rim_uz_share": share})
+    return {"tbar": float(state.t), "step": int(state.step), "negative": neg, "modes": out,
+            "losses": run.summary.get("stability", {}).get("losses", [])}
+
+
 def _figure(size):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
