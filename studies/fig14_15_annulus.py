@@ -37,8 +37,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 SCENE = HERE / "annulus.toml"
 NMAX = 16
-#: the smallest amplitude (mm) of a wave that counts as one: 1/50 of the thickness
-ONSET = 0.1
+#: the smallest amplitude (mm) of a wave that counts as one: a tenth of the thickness, 5 x the
+#: imperfection (the waves' linear response to the random imperfection reaches 0.1-0.3 mm by
+#: tbar 20-40, before anything buckles: a lower threshold would report that response as a mode)
+ONSET = 0.5
 #: the paper's sequence, section 7.3 (tbar, event)
 PAPER = [(50.0, "mode changes within the first ~50"), (500.0, "third mode held for ~500"),
          (700.0, "fourth mode by ~700"), (1500.0, "rotation from ~1500")]
@@ -151,25 +153,31 @@ def _figure(size):
     return fig
 
 
+#: the paper's modes as bars (tbar from, to, n): "mode changes within the first ~50, the third
+#: mode held for ~500, the fourth by ~700" (its text; the figure's axes are not available)
+PAPER_BARS = [(50.0, 550.0, 3), (700.0, 1500.0, 4)]
+
+
 def _plot_modes(folder: Path, tbar, amp, n, phase, trans, label):
     folder.mkdir(parents=True, exist_ok=True)
     fig = _figure((7.0, 8.0))
     ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
-    pos = tbar > 0
+    pos = tbar >= 1.0  # nothing moves before tbar ~ 1 (the first cells take up solvent)
     for k in range(1, min(9, amp.shape[1])):
-        ax1.semilogx(tbar[pos], amp[pos, k], label=f"n = {k}")
-    ax1.semilogx(tbar[pos], amp[pos, 0], "k:", label="n = 0")
+        ax1.loglog(tbar[pos], amp[pos, k], label=f"n = {k}")
+    ax1.loglog(tbar[pos], amp[pos, 0], "k:", label="n = 0")
     ax1.axhline(ONSET, color="0.5", lw=0.7, ls="--")
     ax1.set_ylabel("A_n on the top outer edge (mm)")
     ax1.legend(fontsize=7, ncol=3)
     ax2.semilogx(tbar[pos], n[pos], "o-", ms=2, label="splitgel: dominant n")
+    for k, (a, b, m) in enumerate(PAPER_BARS):
+        ax2.plot([a, b], [m, m], "s-", color="C3", ms=3, lw=2, alpha=0.7,
+                 label="paper (its text): 3 held ~500, 4 by ~700" if k == 0 else None)
     for tb, what in PAPER:
-        ax2.axvline(tb, color="C3", lw=0.8, ls=":")
+        ax2.axvline(tb, color="C3", lw=0.6, ls=":")
         ax2.text(tb, 0.3, what, rotation=90, fontsize=6, color="C3", va="bottom")
-    ax2.plot([500, 700], [3, 3], "s-", color="C3", ms=3, label="paper: n = 3 (~500)")
-    ax2.plot([700, 1500], [4, 4], "s-", color="C1", ms=3, label="paper: n = 4 (from ~700)")
     ax2.set_ylabel("dominant mode")
-    ax2.legend(fontsize=7)
+    ax2.legend(fontsize=7, loc="upper left")
     for x in trans:
         ax2.axvline(x.t, color="0.6", lw=0.5)
     for k in sorted(set(n[n > 0])):
@@ -177,7 +185,9 @@ def _plot_modes(folder: Path, tbar, amp, n, phase, trans, label):
         ax3.semilogx(tbar[sel], np.degrees(phase[sel, k]), ".", ms=3, label=f"phi_{k} while n = {k}")
     ax3.set_ylabel("crest angle phi_n (deg)")
     ax3.set_xlabel("tbar = D t / (1 mm)^2")
-    ax3.legend(fontsize=7)
+    if (n > 0).any():
+        ax3.legend(fontsize=7)
+    ax3.set_xlim(1.0, max(2000.0, float(tbar[-1])))
     fig.suptitle(f"annulus {label}: rim modes (dashed: onset {ONSET} mm)", fontsize=9)
     fig.tight_layout()
     fig.savefig(folder / "modes.png", dpi=130)
@@ -275,13 +285,14 @@ def main(out_dir, seeds=(1, 2, 3), sets=None, run: bool = True) -> dict:
         res["probes"] = probes_figure(run, folder / "figures")
         res.update(status=run.status, message=run.summary.get("message", ""), steps=run.summary.get("steps"),
                    wall_time_s=run.summary.get("wall_time_s"))
-        pos = tbar > 0
+        pos = tbar >= 1.0
         ax.semilogx(tbar[pos], n[pos] + 0.05 * (seed - 1), "-", lw=1, label=f"seed {seed}")
         result[f"seed{seed}"] = res
-    ax.plot([500, 700], [3, 3], "s-", color="k", ms=3, label="paper: n = 3, then 4 by ~700")
-    ax.plot([700, 1500], [4, 4], "s-", color="k", ms=3)
+    for k, (a, b, m) in enumerate(PAPER_BARS):
+        ax.plot([a, b], [m, m], "s-", color="k", ms=3, label="paper (its text)" if k == 0 else None)
     ax.axvline(50, color="k", ls=":", lw=0.7)
     ax.axvline(1500, color="k", ls="--", lw=0.7)
+    ax.set_xlim(1.0, 2000.0)
     ax.set_xlabel("tbar = D t / (1 mm)^2")
     ax.set_ylabel("dominant mode n")
     ax.set_title("annulus: dominant rim mode by seed; dotted: paper's early changes, dashed: its rotation", fontsize=8)
