@@ -128,7 +128,7 @@ def critical_modes(folder: Path, modes: int = 6) -> dict:
     scene = run.summary["resolved"]
     arrays, meta = checkpoint.read(Path(folder) / "checkpoint")
     tr = TransientRun(scene)
-    state = tr.state_from_checkpoint(arrays, meta)
+    state = tr.state_from_checkpoint(arrays, meta["meta"])
     w, vec, neg = lowest_eigenvalues(tr.mech.tangent(state.u, state.mu, state.T), mass_matrix(tr.mech),
                                      tr.mech.free, modes)
     r_in, r_out, h = scene["mesh"]["size"]
