@@ -262,10 +262,10 @@ def probes_figure(run, folder: Path) -> list[str]:
     return names
 
 
-def main(out_dir, seeds=(1, 2, 3), sets=None, run: bool = True) -> dict:
+def main(out_dir, seeds=(1, 2, 3), sets=None, execute: bool = True) -> dict:
     """Run (or read) one annulus per seed; write modes.csv and Figs. 14-15 per run, a summary figure.
 
-    ``run=False`` analyses the run folders as they are (e.g. a long run stopped part-way).
+    ``execute=False`` analyses the run folders as they are (e.g. a long run stopped part-way).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -274,7 +274,7 @@ def main(out_dir, seeds=(1, 2, 3), sets=None, run: bool = True) -> dict:
     ax = fig.add_subplot()
     for seed in seeds:
         folder = out / f"seed{seed}"
-        run = run_seed(seed, folder, list(sets or []), run)
+        run = run_seed(seed, folder, list(sets or []), execute)
         res = analyse(run, folder)
         tbar, n = res.pop("_tbar"), res.pop("_n")
         # the check: the plate buckled out of plane, far beyond its imperfection
