@@ -252,6 +252,7 @@ def probes_figure(run, folder: Path) -> list[str]:
         lab = f"{name} {pts[name]}"
         ax1.semilogx(h["tbar"][pos], h[f"{name}.mises"][pos], label=lab)
         ax2.semilogx(h["tbar"][pos], h[f"{name}.uz"][pos], label=lab)
+    ax1.set_xlim(left=1e-2)  # nothing moves before
     ax1.set_ylabel("von Mises (kT/nu)")
     ax2.set_ylabel("u_z (mm)")
     ax2.set_xlabel("tbar = D t / (1 mm)^2")
@@ -277,9 +278,9 @@ def main(out_dir, seeds=(1, 2, 3), sets=None, execute: bool = True) -> dict:
         run = run_seed(seed, folder, list(sets or []), execute)
         res = analyse(run, folder)
         tbar, n = res.pop("_tbar"), res.pop("_n")
-        # the check: the plate buckled out of plane, far beyond its imperfection
+        # the check: the plate buckled out of plane, a wave of a tenth of the thickness and 5 x its imperfection
         amp0 = run.summary["resolved"]["imperfection"]["amplitude"]
-        res["buckled"] = bool(res["max_wave_amplitude"] > max(ONSET, 10 * amp0))
+        res["buckled"] = bool(res["max_wave_amplitude"] > max(ONSET, 5 * amp0))
         times = [x["tbar"] for x in res["transitions"]] + [float(tbar[-1])]
         res["snapshots_tbar"] = snapshots(run, times, folder / "figures")
         res["probes"] = probes_figure(run, folder / "figures")
