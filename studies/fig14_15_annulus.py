@@ -19,7 +19,16 @@ held for ~500, the fourth by ~700, rotation from ~1500.  tbar = D t / (1 mm)^2.
 
 The scene is ``studies/annulus.toml`` (seeded random imperfection: ``imperfection.seed``);
 each seed runs into ``OUT/seed<k>/``, where this script writes ``modes.csv`` and the
-figures; ``OUT/annulus.json`` has the numbers.
+figures; ``OUT/annulus.json`` has the numbers.  The check (exit code 1 if not): every run
+buckles, a wave above ``ONSET``.  :func:`critical_modes` gives our own prediction of the
+mode, the lowest drained eigenpairs at a checkpoint (the perfect annulus stopped at its first
+loss of stability: ``--set imperfection.kind="none" --set stability.monitor=true --set
+stability.on_loss="stop"``).
+
+Measured (docs/annulus.md): the critical mode is n = 6 (onset at tbar ~45.5); seeds 1 and 3
+buckle into n = 6 at tbar 40-45; every run then ends at a limit point of the quasi-static
+path (lambda_min -> 0+, the steps collapse) at tbar 45.6-49.1, so the paper's later modes
+and its rotation are not reached.
 
     python studies/fig14_15_annulus.py --out fig14/                       # seeds 1, 2, 3
     python studies/fig14_15_annulus.py --out fig14/ --seeds 1 --set time.end=100
@@ -46,12 +55,12 @@ PAPER = [(50.0, "mode changes within the first ~50"), (500.0, "third mode held f
          (700.0, "fourth mode by ~700"), (1500.0, "rotation from ~1500")]
 
 
-def run_seed(seed: int, out: Path, sets: list[str], run: bool = True):
-    """The run of ``seed`` in ``out`` (resumed from its checkpoint if interrupted; ``run=False``: as it is)."""
+def run_seed(seed: int, out: Path, sets: list[str], execute: bool = True):
+    """The run of ``seed`` in ``out`` (resumed from its checkpoint if interrupted; ``execute=False``: as it is)."""
     import splitgel
 
     s = out / "summary.json"
-    if not run or (s.is_file() and json.loads(s.read_text()).get("status") == "ok"):
+    if not execute or (s.is_file() and json.loads(s.read_text()).get("status") == "ok"):
         return splitgel.Run(out)
     resume = (out / "checkpoint" / "manifest.json").is_file()
     overrides = [f"imperfection.seed={seed}"] + list(sets)
