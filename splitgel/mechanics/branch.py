@@ -93,21 +93,65 @@ def locate_crossing(mech, param, lo, hi, u_lo, mu=0.0, T=None, M=None, xtol=1e-1
 
 
 def default_amplitude(mesh, fraction=1e-3) -> float:
-    """``fraction`` of the smallest cell size (the shortest vertex-to-vertex cell diagonal's bounding size).
+    """``stability.perturb_amplitude = 0``: ``fraction`` x the shortest element edge of ``mesh``."""
+    from ..mesh.imperfection import smallest_edge
 
-    The size of a cell is the largest extent of its vertices' bounding box; the smallest
-    over the mesh is taken.
+    return float(fraction) * smallest_edge(mesh)
+
+
+def amplitude_branch(mech, param, value, u, mode, amplitudes, mu=0.0, T=None, M=None, maxiter=30):
+    """Points of the branch that bifurcates from ``(value, u)`` along ``mode``, at given mode amplitudes.
+
+    For each amplitude ``a`` the equilibrium is solved with the parameter free and the
+    constraint ``mode^T M (u_a - u) = a mode^T M mode`` (the mode's share of the
+    displacement held at ``a``: Newton on the bordered system of
+    :func:`splitgel.mechanics.arclength.bordered_solve`).  Near a symmetric bifurcation
+    ``value_a - value = c a^2``: ``c > 0`` supercritical (the branch exists past the
+    bifurcation), ``c < 0`` subcritical (it exists only before it, unstable).
+
+    Returns
+    -------
+    list of dict
+        ``amplitude``, ``value``, ``u``, ``iterations`` (amplitudes whose solve failed are left out).
     """
-    p = mesh.p[:, mesh.t]  # (dim, nverts, ncells)
-    ext = np.ptp(p, axis=1).max(axis=0)
-    return float(fraction * ext.min())
+    from .arclength import bordered_solve
+
+    M = mass_matrix(mech) if M is None else M
+    T = mech.T_ref if T is None else T
+    free = mech.free
+    c = np.asarray(M @ mode).ravel()
+    c[~free] = 0.0
+    norm = float(c @ mode)
+    c /= norm  # so that c @ (u_a - u) is the amplitude in units of the mode (largest component 1)
+    r_tol = mech.rtol * mech.force_scale
+    h = 1e-3 if param == "mu" else 1e-2
+    out = []
+    for a in amplitudes:
+        ua, va = u + a * mode, float(value)
+        for it in range(1, maxiter + 1):
+            m, t = _mu_T(param, va, mu, T)
+            r, bad = mech.residual(ua, m, t)
+            if bad is not None:
+                break
+            rp, _ = mech.residual(ua, *_mu_T(param, va + h, mu, T))
+            rm, _ = mech.residual(ua, *_mu_T(param, va - h, mu, T))
+            g = a - float(c @ (ua - u))
+            if np.linalg.norm(r[free]) <= r_tol and abs(g) <= 1e-12:
+                out.append({"amplitude": float(a), "value": va, "u": ua, "iterations": it - 1})
+                break
+            du, dv, _ = bordered_solve(mech.solve_linear, mech.tangent(ua, m, t), (rp - rm) / (2 * h), c, 0.0,
+                                       -r, g, near_fold=True)
+            du = np.asarray(du)
+            du[~free] = 0.0
+            ua, va = ua + du, va + dv
+    return out
 
 
-def stabilised_solve(mech, mu, T, u0, M=None, maxiter=200, armijo=1e-4, max_halvings=30):
+def stabilised_solve(mech, mu, T, u0, M=None, maxiter=300, shift=1.25, armijo=1e-4, max_halvings=30):
     """Equilibrium at (mu, T) reached from ``u0`` by descent on the energy (a stable state).
 
     Each iteration solves ``(K + sigma M) du = -R`` on the free dofs, ``sigma = 0`` when
-    ``K`` has no negative eigenvalue (Newton) and ``2 |lambda_min|`` otherwise (then
+    ``K`` has no negative eigenvalue (Newton) and ``shift |lambda_min|`` otherwise (then
     ``K + sigma M`` is positive definite and ``du`` a descent direction), and takes the
     largest step ``2^-k`` that lowers the energy by the Armijo condition.  Converged
     when the residual is below the mechanics' tolerance at a state with no negative
@@ -147,8 +191,10 @@ def stabilised_solve(mech, mu, T, u0, M=None, maxiter=200, armijo=1e-4, max_halv
             return res
         sigma = 0.0
         if neg is None or neg > 0:
+            # just above -lambda_min: the unstable directions grow fastest (x (1 + 1/(shift - 1)) per
+            # step on the critical mode), the line search keeps the energy going down
             w, _, _ = lowest_eigenvalues(K, M, free, 1)
-            sigma = 2.0 * abs(float(w[0]))
+            sigma = shift * abs(float(w[0]))
         du = np.zeros_like(u)
         du[idx] = spla.spsolve((Kf + sigma * Mf).tocsc(), -r[idx])
         slope = float(r @ du)

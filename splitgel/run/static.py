@@ -47,7 +47,11 @@ def static_points(scene: dict, built: dict | None = None):
     "arclength"``) add ``arclength``, ``dparam_ds`` and ``kind`` (``"start"``, ``"point"``,
     ``"fold"``, ``"end"``), and the row gets ``arclength``, ``dparam_ds`` and ``fold``.
     With ``stability.monitor`` the row gets ``stability.lambda_min`` and
-    ``stability.negative`` (None where not computed).  Nothing is written.  ``built`` is :func:`build_static`'s result
+    ``stability.negative`` (None where not computed).  With ``stability.on_loss =
+    "perturb"`` the first point past a loss of stability that is not a limit point is
+    replaced by the branch switch of :func:`_switch_branch` (the row gets
+    ``stability.perturbed`` = 1 there, 0 elsewhere, and ``built["perturbations"]`` the
+    record), and the path goes on from the state found.  Nothing is written.  ``built`` is :func:`build_static`'s result
     (built here if not given).
 
     Raises
@@ -63,6 +67,8 @@ def static_points(scene: dict, built: dict | None = None):
     param = "T" if scene["load"]["T"] else "mu"
     T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
     arc = scene["load"]["continuation"] == "arclength"
+    path = scene["load"][param]
+    direction = 1.0 if not path or path[-1] >= (T0 if param == "T" else mu0) else -1.0
     monitor = built.get("stability")
     if monitor is None and scene["stability"]["monitor"]:
         from ..mechanics.stability import StabilityMonitor
@@ -70,8 +76,11 @@ def static_points(scene: dict, built: dict | None = None):
         st = scene["stability"]
         monitor = built["stability"] = StabilityMonitor(mech, every=st["every"], modes=st["modes"])
     stop_on_loss = monitor is not None and scene["stability"]["on_loss"] == "stop"
+    perturb = monitor is not None and scene["stability"]["on_loss"] == "perturb"
+    switches = built.setdefault("perturbations", [])
+    restart = []  # (value, u) of a switched state: the path generator goes on from there
     try:
-        for value, res, extra in (_arclength_path if arc else _parameter_path)(scene, mech, param):
+        for value, res, extra in (_arclength_path if arc else _parameter_path)(scene, mech, param, restart):
             T = value if param == "T" else T0
             mu = value if param == "mu" else mu0
             fields = mech.cell_fields(res.u, mu, T)
@@ -83,10 +92,26 @@ def static_points(scene: dict, built: dict | None = None):
                 row.update({"arclength": extra["arclength"], "dparam_ds": extra["dparam_ds"],
                             "fold": 1 if extra["kind"] == "fold" else 0})
             if monitor is not None:
-                # None (an empty cell, never NaN) on the points not monitored
-                lam = monitor(res.u, mu, T, value, extra.get("dparam_ds"))
+                # None (an empty cell, never NaN) on the points not monitored; a parameter path is a
+                # graph over the parameter (a fold stops it), so its dparam/ds keeps the sign of the
+                # path's direction and a crossing between two of its points is a bifurcation
+                n_losses = len(monitor.losses)
+                lam = monitor(res.u, mu, T, value, extra.get("dparam_ds", direction))
                 row.update({"stability.lambda_min": lam,
                             "stability.negative": monitor.negative if lam is not None else None})
+                if perturb:
+                    new = [e for e in monitor.losses[n_losses:] if e["event"] == "loss"]
+                    row["stability.perturbed"] = 0
+                    if new and not switches and not new[0]["kind"].startswith("limit point"):
+                        res, rec = _switch_branch(scene, built, res, mu, T, value, new[0])
+                        switches.append(rec)
+                        if rec["switched"]:
+                            fields = mech.cell_fields(res.u, mu, T)
+                            row.update({"volume_ratio": mech.volume_ratio(res.u),
+                                        "J_mean": float(np.mean(fields["J"])),
+                                        "stability.lambda_min": rec["lambda_min_after"],
+                                        "stability.negative": rec["negative_after"], "stability.perturbed": 1})
+                            restart.append((value, res.u, extra))
             probes = probe_at.values(res.u, mu, T, with_mu=False, with_T=False) if points else {}
             row.update(Probes.columns(probes))
             yield {"value": value, "param": param, "u": res.u, "fields": fields, "mu": mu, "T": T,
@@ -107,22 +132,37 @@ def static_points(scene: dict, built: dict | None = None):
         raise
 
 
-def _parameter_path(scene, mech, param):
-    """Today's stepping through the listed load values: ``(value, NewtonResult, {})``."""
+def _parameter_path(scene, mech, param, restart=None):
+    """Today's stepping through the listed load values: ``(value, NewtonResult, {})``.
+
+    ``restart``: a list the consumer may fill with ``(value, u, extra)`` after a point (a
+    branch switch there); the stepping then goes on through the remaining values from
+    ``u`` at ``value``.
+    """
     from ..mechanics import sweep
 
     T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
-    for value, res in sweep(mech, scene["load"][param], param=param, mu=mu0, T=T0,
-                            start=T0 if param == "T" else mu0):
-        yield value, res, {}
+    targets = list(scene["load"][param])
+    start, u0, done = (T0 if param == "T" else mu0), None, 0
+    while done < len(targets):
+        for value, res in sweep(mech, targets[done:], param=param, mu=mu0, T=T0, start=start, u0=u0):
+            done += 1
+            yield value, res, {}
+            if restart:
+                start, u0, _ = restart.pop()
+                break
+        else:
+            return
 
 
-def _arclength_path(scene, mech, param):
+def _arclength_path(scene, mech, param, restart=None):
     """Pseudo-arc-length from ``load.<param>[0]`` to ``load.<param>[1]``: ``(value, NewtonResult, extra)``.
 
     ``extra`` holds ``arclength``, ``dparam_ds`` and ``kind`` (``"start"``, ``"point"``,
     ``"fold"``, ``"end"``).  A start away from the mesh state's value is first reached by
     parameter stepping (the mesh state is an equilibrium only at ``initial``).
+    ``restart`` as in :func:`_parameter_path`: the path is then continued by arc length
+    from the switched state (its arc length counted on from the switch point).
     """
     from ..mechanics import sweep
     from ..mechanics.arclength import arclength_path
@@ -135,9 +175,61 @@ def _arclength_path(scene, mech, param):
     if start != here:
         for _, res in sweep(mech, [start], param=param, mu=mu0, T=T0, start=here):
             u0 = res.u
-    for p in arclength_path(mech, start, end, param=param, mu=mu0, T=T0, u0=u0, ds0=ld["ds0"], ds_min=ld["ds_min"],
-                       ds_max=ld["ds_max"], max_steps=ld["max_steps"]):
-        yield p.value, p.result, {"arclength": p.arclength, "dparam_ds": p.dparam_ds, "kind": p.kind}
+    s0, first = 0.0, True
+    while True:
+        for p in arclength_path(mech, start, end, param=param, mu=mu0, T=T0, u0=u0, ds0=ld["ds0"],
+                                ds_min=ld["ds_min"], ds_max=ld["ds_max"], max_steps=ld["max_steps"]):
+            if p.kind == "start" and not first:
+                continue  # the switched state, already yielded
+            yield p.value, p.result, {"arclength": s0 + p.arclength, "dparam_ds": p.dparam_ds, "kind": p.kind}
+            if restart:
+                start, u0, extra = restart.pop()
+                s0, first = extra["arclength"], False
+                break
+        else:
+            return
+
+
+def _switch_branch(scene, built, res, mu, T, value, loss):
+    """``stability.on_loss = "perturb"``: leave the unstable state ``res.u`` along the critical mode.
+
+    ``u + a phi`` (``phi`` the monitor's mode of lambda_min, largest component 1; ``a`` =
+    ``stability.perturb_amplitude``, 0: 1e-3 x the shortest element edge) is the start of
+    :func:`splitgel.mechanics.branch.stabilised_solve`, a descent on the energy: plain
+    Newton from there returns to the unstable state, the descent ends on a stable one.
+
+    Returns
+    -------
+    (NewtonResult, dict)
+        The result to go on with (the switched state, or ``res`` unchanged if the
+        descent failed) and the record for summary.json.
+    """
+    from ..mechanics.branch import default_amplitude, stabilised_solve
+    from ..mechanics.stability import lowest_eigenvalues
+
+    mech, mon = built["mech"], built["stability"]
+    param = "T" if scene["load"]["T"] else "mu"
+    amp = scene["stability"]["perturb_amplitude"] or default_amplitude(built["mesh"])
+    rec = {param: float(value), "amplitude": float(amp), "loss": loss, "lambda_min_before": mon.last[0],
+           "negative_before": mon.negative, "switched": False}
+    new = stabilised_solve(mech, mu, T, res.u + amp * mon.mode, M=mon.M)
+    rec.update({"descent_iterations": new.iterations, "message": new.message})
+    if not new.converged:
+        log.warning("stability.on_loss = perturb at %s = %s: %s; the path goes on unperturbed", param, value,
+                    new.message)
+        return res, rec
+    w, _, neg = lowest_eigenvalues(mech.tangent(new.u, mu, T), mon.M, mech.free, mon.modes)
+    # the next crossing is judged against the switched state
+    mon.last = (float(w[0]), value, mon.last[2], neg if neg is not None else int(w[0] < 0))
+    mon.negative = neg
+    rec.update({"switched": True, "lambda_min_after": float(w[0]), "negative_after": neg,
+                "max_change": float(np.max(np.abs(new.u - res.u)))})
+    log.warning("stability.on_loss = perturb at %s = %s: perturbed by %.3g x the critical mode, stable state "
+                "after %d descent iterations (lambda_min %.3g, largest displacement change %.3g)", param, value,
+                amp, new.iterations, w[0], rec["max_change"])
+    new.time_assembly += res.time_assembly
+    new.time_solve += res.time_solve
+    return new, rec
 
 
 def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
@@ -215,6 +307,9 @@ def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool 
     extra = {"folds": folds} if arc else {}
     if built.get("stability") is not None:
         extra["stability"] = {"losses": built["stability"].losses}
+        if scene["stability"]["on_loss"] == "perturb":
+            extra["stability"]["perturbations"] = [
+                {k: v for k, v in p.items()} for p in built.get("perturbations", [])]
     summary = rd.write_summary(status, message, steps, final, probes,
                                newton_iterations=newton_its, F0=list(built["F0"]), stopped_at=stopped_at, **extra)
     _figure(rd, param, stopped_at)
