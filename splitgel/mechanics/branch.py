@@ -76,6 +76,10 @@ def locate_crossing(mech, param, lo, hi, u_lo, mu=0.0, T=None, M=None, xtol=1e-1
         m, t = _mu_T(param, v, mu, T)
         res = mech.solve(mu=m, T=t, u0=u_lo)
         if not res.converged:
+            # next to the crossing K is nearly singular along the critical mode, and Newton's steps
+            # amplify round-off along it: the residual sits just above the tolerance
+            res = mech.solve(mu=m, T=t, u0=res.u if res.u is not None else u_lo, looseness=100.0)
+        if not res.converged:
             raise ValueError(f"locate_crossing: no equilibrium at {param} = {v:.10g}: {res.message}")
         w, vec, _ = lowest_eigenvalues(mech.tangent(res.u, m, t), M, mech.free, modes)
         cache[v] = (res.u, float(w[0]), vec[:, 0])
