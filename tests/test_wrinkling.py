@@ -14,19 +14,18 @@ import csv
 import numpy as np
 import pytest
 
-from splitgel.equilibrium.wrinkling import (DRY_STRETCH, biot_ratio, characteristic_roots, drained_threshold,
-                                            incremental_moduli, layer_mu, strongly_elliptic, surface_determinant)
+from splitgel.equilibrium import wrinkling as wr
 from splitgel.material import Gel, law
 
 GEL = Gel.preset("B03")
 T = 297.0
-L0 = DRY_STRETCH
+L0 = wr.DRY_STRETCH
 
 
 def _fd_moduli(gel, lam, h=1e-6):
     """Current in-plane moduli a[i, j, k, l] from central differences of the nominal stress."""
     F = np.diag([L0, lam, L0])
-    mu = float(layer_mu(gel, lam, T))
+    mu = float(wr.layer_mu(gel, lam, T))
     J = np.linalg.det(F)
     A = np.zeros((3, 3, 3, 3))
     for k in range(3):
@@ -58,14 +57,14 @@ def _traction_matrix(a, roots):
 def test_moduli_are_the_finite_difference_ones_and_the_top_face_is_free():
     for lam in (1.6, 2.75, 3.9):
         fd, F, mu = _fd_moduli(GEL, lam)
-        assert incremental_moduli(GEL, lam, T).tensor() == pytest.approx(fd, rel=1e-6, abs=1e-9 * np.abs(fd).max())
+        assert wr.incremental_moduli(GEL, lam, T).tensor() == pytest.approx(fd, rel=1e-6, abs=1e-9 * np.abs(fd).max())
         assert law.cauchy_stress(F, mu, T, GEL)[1, 1] == pytest.approx(0.0, abs=1e-14)
 
 
 def test_characteristic_roots_solve_the_finite_difference_problem():
     for lam in (1.6, 2.75, 3.9):
         fd, _, _ = _fd_moduli(GEL, lam)
-        roots = characteristic_roots(incremental_moduli(GEL, lam, T))
+        roots = wr.characteristic_roots(wr.incremental_moduli(GEL, lam, T))
         assert np.all(roots.real > 0)  # both partial waves decay into x2 < 0
         for s in roots:
             N = _acoustic(fd, s)
@@ -73,31 +72,33 @@ def test_characteristic_roots_solve_the_finite_difference_problem():
 
 
 def test_threshold_is_where_the_surface_mode_appears():
-    th = drained_threshold(GEL, T=T)
+    th = wr.drained_threshold(GEL, T=T)
     lam = th.lam
-    assert th.mu == pytest.approx(float(layer_mu(GEL, lam, T)))
+    assert th.mu == pytest.approx(float(wr.layer_mu(GEL, lam, T)))
     # the real surface function changes sign there (stable below, the first root on the path)
-    f = [surface_determinant(incremental_moduli(GEL, x, T)) for x in (0.999 * lam, 1.001 * lam)]
+    f = [wr.surface_determinant(wr.incremental_moduli(GEL, x, T)) for x in (0.999 * lam, 1.001 * lam)]
     assert f[0] * f[1] < 0
-    assert all(surface_determinant(incremental_moduli(GEL, x, T)) * f[0] > 0 for x in np.linspace(1.01, 0.99 * lam, 50))
+    below = np.linspace(1.01, 0.99 * lam, 50)
+    assert all(wr.surface_determinant(wr.incremental_moduli(GEL, x, T)) * f[0] > 0 for x in below)
     # the traction matrix of the two partial waves, from the finite-difference moduli: singular at the
     # threshold only
     for x, singular in ((lam, True), (0.9 * lam, False), (1.1 * lam, False)):
         fd, _, _ = _fd_moduli(GEL, x)
-        sv = np.linalg.svd(_traction_matrix(fd, characteristic_roots(incremental_moduli(GEL, x, T))),
+        sv = np.linalg.svd(_traction_matrix(fd, wr.characteristic_roots(wr.incremental_moduli(GEL, x, T))),
                            compute_uv=False)
         assert (sv[-1] / sv[0] < 1e-5) == singular, (x, sv)
-    assert strongly_elliptic(incremental_moduli(GEL, lam, T))
+    assert wr.strongly_elliptic(wr.incremental_moduli(GEL, lam, T))
 
 
 def test_incompressible_limit_is_biot():
     z = [r.real for r in np.roots([1, 1, 3, -1]) if abs(r.imag) < 1e-12][0]
-    assert biot_ratio() == pytest.approx(1 / z, rel=1e-12)
-    assert biot_ratio() == pytest.approx(3.383, abs=5e-4)
+    assert wr.biot_ratio() == pytest.approx(1 / z, rel=1e-12)
+    assert wr.biot_ratio() == pytest.approx(3.383, abs=5e-4)
     # the same code with the volumetric modulus taken to 1e9 x shear: the undrained (incompressible) limit
-    assert drained_threshold(GEL, T=T, bulk=1e9).thickness_ratio == pytest.approx(1 / z, rel=1e-7)
+    assert wr.drained_threshold(GEL, T=T, bulk=1e9).thickness_ratio == pytest.approx(1 / z, rel=1e-7)
     # drained thresholds lie below it; the looser network is the more nearly incompressible one here
-    lo, hi = drained_threshold(GEL, T=T).thickness_ratio, drained_threshold(Gel.preset("B07"), T=T).thickness_ratio
+    lo = wr.drained_threshold(GEL, T=T).thickness_ratio
+    hi = wr.drained_threshold(Gel.preset("B07"), T=T).thickness_ratio
     assert lo < hi < 1 / z
 
 
@@ -117,7 +118,7 @@ def _fem_crossing(cells, lo, hi):
     mech = _layer(cells)
     u = np.zeros(mech.ndofs)
     u[1::2] = (lo - 1.0) * mech.sbasis.doflocs[1]  # the homogeneous state (exact on the mesh) as the guess
-    mu = [float(layer_mu(GEL, r * L0, T)) for r in (lo, hi)]
+    mu = [float(wr.layer_mu(GEL, r * L0, T)) for r in (lo, hi)]
     res = mech.solve(mu=mu[0], T=T, u0=u)
     loc = locate_crossing(mech, "mu", mu[0], mu[1], res.u, T=T, xtol=1e-12)
     return mech, loc
@@ -126,7 +127,7 @@ def _fem_crossing(cells, lo, hi):
 def test_fem_first_bifurcation_lies_above_the_threshold_and_approaches_it():
     from splitgel.mechanics.stability import lowest_eigenvalues, mass_matrix
 
-    th = drained_threshold(GEL, T=T).thickness_ratio
+    th = wr.drained_threshold(GEL, T=T).thickness_ratio
     found = {}
     for cells in ((16, 4), (24, 6)):
         mech, loc = _fem_crossing(cells, 2.76, 2.95)
@@ -147,11 +148,11 @@ def test_fem_first_bifurcation_lies_above_the_threshold_and_approaches_it():
 def _scene(on_loss):
     from splitgel.scene import resolve
 
-    mus = [float(layer_mu(GEL, r * L0, T)) for r in (2.5, 2.8, 2.9)]
+    mus = [float(wr.layer_mu(GEL, r * L0, T)) for r in (2.5, 2.8, 2.9)]
     return resolve({
         "scene": {"name": "wrinkle", "physics": ["mechanics"], "kind": "plane_strain"},
         "material": {"gel": "B03"},
-        "initial": {"T": T, "mu": float(layer_mu(GEL, L0, T)), "stretch": L0},
+        "initial": {"T": T, "mu": float(wr.layer_mu(GEL, L0, T)), "stretch": L0},
         "mesh": {"shape": "layer", "element": "quad", "size": [4.0, 1.0], "cells": [16, 4], "order": 2},
         "bc": {"bottom": "fixed", "left": "symmetry", "right": "symmetry"},
         "load": {"mu": mus},
