@@ -17,7 +17,7 @@ root along the swelling path is the drained threshold (:func:`drained_threshold`
 
 The same code gives the incompressible (undrained) limit when the volumetric modulus
 ``J m2`` is replaced by a large ``bulk`` (Eq. 10): Biot's plane-strain value
-``lam/lam0 = 1/z``, ``z^3 + z^2 + 3 z - 1 = 0``, 3.3830 (:func:`biot_ratio`).
+``lam/lam0 = 1/z``, ``z^3 + z^2 + 3 z - 1 = 0``, 3.3830 (Eq. 11, :func:`biot_ratio`).
 """
 
 from __future__ import annotations
@@ -148,7 +148,7 @@ class Threshold:
         Swelling ratio at it.
     poisson : float
         Small-strain drained Poisson ratio ``l / (2 (l + G))`` at it, ``l = g1 + J m2``,
-        ``G = Nv lam^2 / J`` (Eq. 11).
+        ``G = Nv lam^2 / J`` (Eq. 12).
     """
 
     thickness_ratio: float
@@ -162,7 +162,7 @@ class Threshold:
 
 
 def drained_poisson(gel: Gel, lam, T, lam0=DRY_STRETCH, bulk=None) -> float:
-    """Small-strain Poisson ratio of Eq. 11 at the layer state (``l / (2 (l + G))``); ``bulk`` as in
+    """Small-strain Poisson ratio of Eq. 12 at the layer state (``l / (2 (l + G))``); ``bulk`` as in
     :func:`incremental_moduli`."""
     a = incremental_moduli(gel, lam, T, lam0, bulk=bulk)
     G = a.a1212
@@ -227,6 +227,6 @@ def drained_threshold(gel: Gel, T=297.0, lam0=DRY_STRETCH, lam_max=None, points=
 def biot_ratio() -> float:
     """Biot's plane-strain surface-instability stretch ratio of the incompressible neo-Hookean half-space.
 
-    ``lam2 / lam1 = 1/z`` with ``z`` the real root of ``z^3 + z^2 + 3 z - 1 = 0`` (Eq. 12): 3.3830.
+    ``lam2 / lam1 = 1/z`` with ``z`` the real root of ``z^3 + z^2 + 3 z - 1 = 0`` (Eq. 11): 3.3830.
     """
     return 1.0 / brentq(lambda z: z**3 + z**2 + 3 * z - 1, 0.1, 0.5, xtol=1e-15)
