@@ -23,6 +23,10 @@ stays homogeneous and the monitor finds where it stops being stable.
 * **Branch switching** (``stability.on_loss = "perturb"``): with and without it, the
   top surface's vertical displacement u_y(x) as a cosine series (symmetry sides):
   its largest coefficient, and the one at the critical mode's wavenumber.
+* **Imperfection sensitivity**: with a cosine imperfection of the top face at the
+  critical wavelength (``imperfection.kind = "surface"``), the path's limit point below
+  the bifurcation against the imperfection amplitude (Koiter: a drop ~ eps^(2/3) for a
+  symmetric subcritical bifurcation), and the wrinkle's cosine coefficient there.
 """
 
 from __future__ import annotations
@@ -48,7 +52,7 @@ RATIOS = [1.05, 1.1, 1.2, 1.35, 1.5, 1.75, 2.0, 2.25, 2.5, 2.6, 2.7, 2.8, 2.9, 3
 RATIOS_B07 = [1.05, 1.1, 1.2, 1.35, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.1, 3.2, 3.3, 3.4, 3.6, 3.8, 4.0]
 
 
-def scene_for(gel_name="B03", cells=(32, 8), on_loss="report", ratios=None, amplitude=0.0):
+def scene_for(gel_name="B03", cells=(32, 8), on_loss="report", ratios=None, amplitude=0.0, extra=()):
     """The resolved wrinkling scene for a gel preset and mesh; load.mu and initial.mu computed for that gel.
 
     ``ratios`` (thickness ratios) set the load points (then mu = 0); the default is the
@@ -63,15 +67,14 @@ def scene_for(gel_name="B03", cells=(32, 8), on_loss="report", ratios=None, ampl
     mus = [float(layer_mu(gel, r * LAM0, T, LAM0)) for r in ratios] + [0.0]
     sets = [f'material.gel="{gel_name}"', f"initial.mu={float(layer_mu(gel, LAM0, T, LAM0))!r}",
             f"load.mu={mus!r}", f"mesh.cells=[{cells[0]}, {cells[1]}]", f'stability.on_loss="{on_loss}"',
-            f"stability.perturb_amplitude={amplitude!r}", "output.xdmf=false", "output.figures=false"]
+            f"stability.perturb_amplitude={amplitude!r}", "output.xdmf=false", "output.figures=false", *extra]
     return load_scene(SCENE, sets)
 
 
 def top_nodes(mech):
-    """Dofs-node indices on the top face (y = 1 in the mesh), ordered by x."""
-    x, y = mech.sbasis.doflocs
-    top = np.flatnonzero(np.abs(y - y.max()) < 1e-12)
-    return top[np.argsort(x[top])]
+    """Indices of the (scalar) basis nodes on the boundary ``top``, ordered by x."""
+    top = np.unique(mech.sbasis.get_dofs(mech.mesh.boundaries["top"]).all())
+    return top[np.argsort(mech.sbasis.doflocs[0][top])]
 
 
 def cosine_series(mech, u, nmax):
@@ -148,6 +151,39 @@ def perturbed_path(cells, on_loss, out):
     return rows, summary, time.perf_counter() - t0
 
 
+def imperfect_path(cells, amplitude, wavelength):
+    """The B03 path with a cosine imperfection of the top face (``imperfection.kind = "surface"``).
+
+    With a subcritical bifurcation the imperfect path has a limit point below it (the
+    sweep stops there).  Returns the thickness ratio and mu of the last converged state
+    and its top-face cosine coefficient at the imperfection's wavenumber, and the same
+    coefficient at each listed load point.
+    """
+    from splitgel.mechanics import ContinuationStopped
+    from splitgel.run.static import build_static, static_points
+
+    sets = ('imperfection.kind="surface"', 'imperfection.faces=["top"]', f"imperfection.wavelength={wavelength!r}",
+            f"imperfection.amplitude={amplitude!r}", "stability.monitor=false")
+    scene = scene_for("B03", cells, extra=sets)
+    built = build_static(scene)
+    mech = built["mech"]
+    n = int(round(2 * 4.0 / wavelength))
+    t0 = time.perf_counter()
+    points = []
+    last = None
+    try:
+        for p in static_points(scene, built):
+            points.append((p["value"], mech.volume_ratio(p["u"]), float(cosine_series(mech, p["u"], n)[n])))
+    except ContinuationStopped as stop:
+        last = stop.last
+    out = {"amplitude": amplitude, "points": points, "wall_time_s": time.perf_counter() - t0, "limit": None}
+    if last is not None:
+        value, res = last
+        out["limit"] = {"mu": float(value), "ratio": float(mech.volume_ratio(res.u)),
+                        "coef": float(cosine_series(mech, res.u, n)[n])}
+    return out
+
+
 def run(out: Path, quick: bool = False) -> Report:
     from splitgel.equilibrium.wrinkling import biot_ratio, drained_threshold
     from splitgel.material import Gel
@@ -211,8 +247,27 @@ def run(out: Path, quick: bool = False) -> Report:
                              f"{switch[cells]['n_dominant'][0] if after else '-'}; critical n = {n}), "
                              f"{rec.get('descent_iterations')} descent iterations, run {s_pert['status']}"})
 
+    # imperfection sensitivity on the coarse mesh: a cosine of the critical wavelength on the top face
+    imp = {}
+    fc = fem["B03", (16, 4)]["ratio"]
+    wl = 2 * 4.0 / waves[16, 4]
+    for eps in (1e-3, 3e-3, 1e-2):
+        r = imperfect_path((16, 4), eps, wl)
+        imp[eps] = r
+        lim = r["limit"] or {}
+        rows.append({"series": "imperfect path (limit point)", "gel": "B03", "Nv": 0.01, "cells": "16x4",
+                     "dofs": fem["B03", (16, 4)]["dofs"], "ratio": lim.get("ratio"), "mu": lim.get("mu"),
+                     "error": None, "wall_time_s": r["wall_time_s"],
+                     "note": f"top cosine imperfection {eps:g} (wavelength {wl:g}): coefficient at the limit "
+                             f"{lim.get('coef', float('nan')):.3g}; FEM bifurcation {fc:.5f}"})
+    drops = {e: 1 - r["limit"]["ratio"] / fc for e, r in imp.items() if r["limit"]}
+    koiter = (float(np.polyfit(np.log(list(drops)), np.log(list(drops.values())), 1)[0])
+              if len(drops) == len(imp) else float("nan"))
+
     # acceptance
     ok = abs(incomp - biot) < 1e-5 * biot
+    ok = ok and len(drops) == len(imp) and all(0 < d < 0.5 for d in drops.values())
+    ok = ok and all(abs(r["limit"]["coef"]) > 10 * e for e, r in imp.items())
     for g, levels in meshes.items():
         r = [fem[g, c]["ratio"] for c in levels]
         ok = ok and all(x > th[g].thickness_ratio for x in r) and all(a > b for a, b in zip(r, r[1:]))
@@ -243,5 +298,10 @@ def run(out: Path, quick: bool = False) -> Report:
         f"(mu_a - mu_c = c a^2): " + "; ".join(f"{c[0]}x{c[1]} c = " + ", ".join(f"{x:.3g}" for _, x in v)
                                              for c, v in curv.items())
         + " (c < 0: subcritical, the wrinkled branch exists only below the threshold and is unstable). "
-        f"Branch switching (on_loss = perturb, amplitude 1e-3 x the shortest edge): {sw}.")
+        f"Branch switching (on_loss = perturb, amplitude 1e-3 x the shortest edge): {sw}. "
+        f"Imperfection sensitivity (16x4, a cosine of wavelength {wl:g} on the top face, amplitude eps): the "
+        f"imperfect path has a limit point below the bifurcation {fc:.5f}: "
+        + ", ".join(f"eps {e:g}: {r['limit']['ratio']:.4f} (mu {r['limit']['mu']:.6g}; drop {drops[e]:.3g}, "
+                    f"wrinkle coefficient {r['limit']['coef']:.3g})" for e, r in imp.items() if r["limit"])
+        + f"; log-log slope of the drop against eps {koiter:.3f} (Koiter's symmetric subcritical law: 2/3).")
     return Report(NAME, rows, summary, bool(ok))
