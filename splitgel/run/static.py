@@ -212,7 +212,10 @@ def _switch_branch(scene, built, res, mu, T, value, loss):
     amp = scene["stability"]["perturb_amplitude"] or default_amplitude(built["mesh"])
     rec = {param: float(value), "amplitude": float(amp), "loss": loss, "lambda_min_before": mon.last[0],
            "negative_before": mon.negative, "switched": False}
-    new = stabilised_solve(mech, mu, T, res.u + amp * mon.mode, M=mon.M)
+    # the eigensolver's sign of the mode is arbitrary (a random Lanczos start) and +phi, -phi may lead
+    # to different states: the largest component is made positive, so that a run repeats
+    phi = mon.mode * (1.0 if mon.mode[int(np.argmax(np.abs(mon.mode)))] > 0 else -1.0)
+    new = stabilised_solve(mech, mu, T, res.u + amp * phi, M=mon.M)
     rec.update({"descent_iterations": new.iterations, "message": new.message})
     if not new.converged:
         log.warning("stability.on_loss = perturb at %s = %s: %s; the path goes on unperturbed", param, value,
