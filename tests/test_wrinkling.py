@@ -157,7 +157,8 @@ def _scene(on_loss):
         "bc": {"bottom": "fixed", "left": "symmetry", "right": "symmetry"},
         "load": {"mu": mus},
         "stability": {"monitor": True, "on_loss": on_loss},
-        "output": {"xdmf": False, "figures": False, "probes": {"left": [0.0, 1.0], "mid": [2.0, 1.0]}},
+        "output": {"xdmf": False, "figures": False,
+                   "probes": {f"x{k}": [float(k), 1.0] for k in range(5)}},
     })
 
 
@@ -173,7 +174,11 @@ def test_perturb_switches_to_a_non_homogeneous_state(tmp_path):
         with open(tmp_path / how / "history.csv", newline="") as fh:
             runs[how] = (summary, list(csv.DictReader(fh)))
     plain, pert = runs["report"][1], runs["perturb"][1]
-    assert all(abs(float(r["left.uy"]) - float(r["mid.uy"])) < 1e-10 for r in plain)
+    def spread(row):  # of the top face's vertical displacement over the probes x = 0, 1, ..., 4
+        uy = [float(row[f"x{k}.uy"]) for k in range(5)]
+        return max(uy) - min(uy)
+
+    assert all(spread(r) < 1e-10 for r in plain)
     assert float(plain[-1]["stability.lambda_min"]) < 0  # unstable but homogeneous
     assert [r["stability.perturbed"] for r in pert] == ["0", "0", "1"]
     rec = runs["perturb"][0]["stability"]["perturbations"][0]
@@ -181,5 +186,5 @@ def test_perturb_switches_to_a_non_homogeneous_state(tmp_path):
     assert rec["amplitude"] == pytest.approx(1e-3 * 0.25)  # the default: 1e-3 x the shortest edge
     # the switched state: stable, the top face far from flat (large next to the 2.5e-4 perturbation)
     assert float(pert[-1]["stability.lambda_min"]) > 0
-    assert abs(float(pert[-1]["left.uy"]) - float(pert[-1]["mid.uy"])) > 0.1
+    assert spread(pert[-1]) > 0.1
     assert rec["max_change"] > 1e3 * rec["amplitude"]
