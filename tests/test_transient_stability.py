@@ -131,9 +131,17 @@ def test_a_crossing_is_found_at_the_step_where_lambda_min_passes_zero(policy):
 
 
 def test_perturb_starts_the_next_step_off_the_unstable_state(tmp_path):
-    code, s = _run(tmp_path, "stability.on_loss='perturb'", "stability.perturb_amplitude=1e-3", "time.max_steps=2")
+    import meshio
+
+    code, s = _run(tmp_path, "stability.on_loss='perturb'", "stability.perturb_amplitude=1e-3", "time.max_steps=2",
+                   "output.xdmf=true")
     loss = s["stability"]["losses"][0]
     assert loss["perturbed"] == 1e-3
+    # the critical mode of the monitored state is in fields.xdmf, largest component 1
+    with meshio.xdmf.TimeSeriesReader(str(tmp_path / "fields.xdmf")) as reader:
+        reader.read_points_cells()
+        _, point_data, _ = reader.read_data(0)
+    assert np.max(np.abs(point_data["critical_mode"])) == pytest.approx(1.0)
 
 
 def test_a_failure_at_the_fold_is_diagnosed_as_the_end_of_the_branch(tmp_path):

@@ -87,6 +87,12 @@ class TransientStability:
                 self.kick = self.amplitude * self.monitor.mode
         return {"stability.lambda_min": lam, "stability.negative": self.monitor.negative}
 
+    def frame_data(self, state: CoupledState) -> dict:
+        """fields.xdmf's ``critical_mode``: the mode of the newest monitored state (zeros before the first)."""
+        # the monitor is called on monitored steps only, so its mode is the newest one
+        mode = self.monitor.mode if self.monitor.mode is not None else np.zeros_like(state.u)
+        return {"critical_mode": self.mech.nodal_displacement(mode)}
+
     def take_kick(self):
         """The displacement to add before the next step (None: none), once."""
         k, self.kick = self.kick, None
@@ -261,7 +267,7 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
         _refuse_nonfinite(row, s)
         rd.history_row(row)
         if writer and (s.step % outcfg["every"] == 0 or s.t >= scene["time"]["end"] * (1 - 1e-12)):
-            writer.write(s.t, s.u, s.fields, s.mu, s.T)
+            writer.write(s.t, s.u, s.fields, s.mu, s.T, point_data=tr.stability.frame_data(s) if tr.stability else None)
         box["last"] = s
         if outcfg["checkpoint_every"] and s.step % outcfg["checkpoint_every"] == 0:
             checkpoint(s)
