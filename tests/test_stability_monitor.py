@@ -227,3 +227,40 @@ def test_layer_plane_strain_monitor_stable_outside_the_folds():
         assert (row["stability.lambda_min"] > 0) == stable
         signs.add(stable)
     assert signs == {True, False}
+
+
+@pytest.mark.parametrize("T_bath", [297.0, 310.0])
+def test_lobpcg_agrees_with_shift_invert_on_stable_and_indefinite_tangents(T_bath, monkeypatch):
+    """LOBPCG (AMG on K + sigma M) against shift-invert Lanczos with inertia, on a 3^3 Q2 block:
+    at its mesh state (297 K, stable) and that state moved to 310 K at unchanged mu (inside the
+    spinodal: negative eigenvalues, method 1's first state when heated 297 -> 310 K)."""
+    import numpy as np
+
+    from splitgel.mechanics.stability import lowest_eigenvalues, mass_matrix
+    from splitgel.run.setup import bath_jump_mu
+    from splitgel.run.static import build_static
+
+    scene = resolve({"scene": {"physics": ["mechanics"]}, "mesh": {"cells": [3, 3, 3], "order": 2},
+                     "bc": {"xmin": "symmetry", "ymin": "symmetry", "zmin": "symmetry"},
+                     "initial": {"T": 297.0, "stretch": "free"}, "load": {"T": [297.0]}})
+    built = build_static(scene)
+    mech = built["mech"]
+    mu = bath_jump_mu(built["F0"], T_bath, mech.gel)
+    u = np.zeros(mech.ndofs)
+    K, M = mech.tangent(u, mu, T_bath), mass_matrix(mech)
+    w1, v1, n1 = lowest_eigenvalues(K, M, mech.free, 3, method="shift-invert")
+    w2, v2, n2 = lowest_eigenvalues(K, M, mech.free, 3, method="lobpcg", near_nullspace=mech._rigid_modes(u))
+    # "auto" takes LOBPCG from stability.LOBPCG_FROM free dofs on: the monitor, made to use it here
+    import splitgel.mechanics.stability as stab
+
+    monkeypatch.setattr(stab, "LOBPCG_FROM", 10)
+    monitor = stab.StabilityMonitor(mech, modes=3)
+    assert monitor(u, mu, T_bath) == pytest.approx(w1[0], rel=1e-7)
+    assert w2 == pytest.approx(w1, rel=1e-7, abs=1e-9 * abs(w1).max())
+    assert (n1 == 0) == (T_bath == 297.0) and n2 == min(n1, 3)
+    # its vectors are eigenvectors (the cube's symmetry makes the lowest ones degenerate, so they
+    # are compared by their residual, not one by one)
+    f = mech.free
+    for j in range(3):
+        r = (K @ v2[:, j] - w2[j] * (M @ v2[:, j]))[f]
+        assert np.linalg.norm(r) <= 1e-5 * np.linalg.norm((K @ v2[:, j])[f])

@@ -14,8 +14,12 @@ The eigenvalues are found by shift-invert Lanczos (scipy ``eigsh``), which conve
 those nearest the shift.  They are the lowest when the shift lies below the spectrum,
 which is checked by the inertia of ``K - sigma M`` (Sylvester: the signs of the pivots of
 a symmetric LDL^T-like factorisation); the same count at a shift just below zero is the
-number of negative eigenvalues.  This is meant for small meshes; large ones need LOBPCG
-with an SPD preconditioner (not done here).
+number of negative eigenvalues.  Above :data:`LOBPCG_FROM` free dofs (or on request) the
+lowest eigenpairs come from LOBPCG instead (:func:`lobpcg_lowest`), preconditioned by
+smoothed-aggregation AMG built on the SPD surrogate ``K + sigma M``: no factorisation of
+the 3-D tangent, whose fill grows faster than the mesh.  LOBPCG gives no inertia, so its
+negative count is that of the computed eigenvalues (exact while fewer than ``modes`` are
+negative).
 """
 
 from __future__ import annotations
@@ -67,7 +71,63 @@ def _dense(Kf, Mf, k):
     return w, v
 
 
-def lowest_eigenvalues(K, M, free, modes=3, max_shifts=40):
+#: free dofs from which :func:`lowest_eigenvalues` uses LOBPCG (shift-invert below); 3-D Q2
+#: factorisations of 40k dofs take seconds and hundreds of MB, and two to four are needed per point
+LOBPCG_FROM = 40000
+
+
+def lobpcg_lowest(Kf, Mf, k, near_nullspace=None, X0=None, tol=1e-6, maxiter=300, seed=0, passes=4):
+    """The ``k`` lowest eigenpairs of ``Kf phi = lambda Mf phi`` by AMG-preconditioned LOBPCG.
+
+    ``Kf`` may be indefinite (the point of a stability check).  The preconditioner is a
+    V-cycle of smoothed-aggregation AMG on the surrogate ``Kf + sigma Mf``, SPD once
+    ``sigma`` exceeds ``-lambda_min``: ``sigma`` starts at a tenth of the eigenvalue scale
+    (median of diag K / diag M) and, while the pass finds eigenvalues below ``-sigma / 2``
+    or does not converge, the next pass takes ``sigma = 0.1 scale - 2 lambda_min`` and the
+    vectors found so far.  A pass has converged when every relative residual
+    ``|K v - lambda M v| / (|K v| + |lambda| |M v|)`` is below ``tol``.
+
+    Returns
+    -------
+    values : ndarray (k,), ascending
+    vectors : ndarray (n, k)
+
+    Raises
+    ------
+    RuntimeError
+        No pass converged.
+    """
+    import warnings
+
+    import pyamg  # a hard dependency (the scalable mechanics solver)
+
+    n = Kf.shape[0]
+    X = np.random.default_rng(seed).standard_normal((n, k + 2)) if X0 is None else np.asarray(X0, float)
+    scale = float(np.median(np.abs(Kf.diagonal()) / Mf.diagonal()))
+    sigma = 0.1 * scale
+    B = None if near_nullspace is None else np.asarray(near_nullspace, float)
+    worst = np.inf
+    for _ in range(passes):
+        ml = pyamg.smoothed_aggregation_solver(sp.csr_matrix(Kf + sigma * Mf), B=B, symmetry="symmetric")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # convergence is judged below, on the residuals
+            w, v = spla.lobpcg(Kf, X, B=Mf, M=ml.aspreconditioner(cycle="V"), largest=False, tol=1e-3 * tol * scale,
+                               maxiter=maxiter)
+        order = np.argsort(w)
+        w, v = w[order], v[:, order]
+        Kv, Mv = Kf @ v, Mf @ v
+        size = np.linalg.norm(Kv, axis=0) + np.abs(w) * np.linalg.norm(Mv, axis=0)
+        res = np.linalg.norm(Kv - Mv * w, axis=0) / size
+        worst = float(res[:k].max())
+        if worst <= tol and w[0] > -0.5 * sigma:
+            return w[:k], v[:, :k]
+        X, sigma = v, max(sigma, 0.1 * scale - 2.0 * float(w[0]))
+    if worst <= tol:
+        return w[:k], v[:, :k]
+    raise RuntimeError(f"LOBPCG did not converge in {passes} passes (relative residual {worst:.2g})")
+
+
+def lowest_eigenvalues(K, M, free, modes=3, max_shifts=40, method="auto", near_nullspace=None):
     """The ``modes`` lowest eigenvalues of ``K phi = lambda M phi`` on the free dofs.
 
     Shift-invert Lanczos converges to the eigenvalues nearest the shift ``sigma``; they
@@ -81,6 +141,10 @@ def lowest_eigenvalues(K, M, free, modes=3, max_shifts=40):
     free : ndarray of bool
     modes : int
     max_shifts : int
+    method : {"auto", "shift-invert", "lobpcg"}
+        ``"auto"``: LOBPCG from :data:`LOBPCG_FROM` free dofs on.
+    near_nullspace : ndarray (ndofs, nmodes), optional
+        Rigid-body modes for LOBPCG's AMG preconditioner (restricted to the free dofs here).
 
     Returns
     -------
@@ -96,6 +160,12 @@ def lowest_eigenvalues(K, M, free, modes=3, max_shifts=40):
     Mf = sp.csc_matrix(M)[idx][:, idx]
     n = len(idx)
     k = int(min(modes, n))
+    if method == "lobpcg" or (method == "auto" and n >= LOBPCG_FROM):
+        nns = None if near_nullspace is None else np.asarray(near_nullspace)[idx]
+        w, v = lobpcg_lowest(sp.csr_matrix(Kf), sp.csr_matrix(Mf), k, near_nullspace=nns)
+        vec = np.zeros((K.shape[0], len(w)))
+        vec[idx] = v
+        return w, vec, int(np.sum(w < 0))
     # scale of the eigenvalues: diag(K)/diag(M); the first shift keeps K - sigma M regular at a fold
     scale = float(np.median(np.abs(Kf.diagonal()) / Mf.diagonal()))
     sigma = -1e-8 * scale
@@ -208,7 +278,9 @@ class StabilityMonitor:
         if i % self.every:
             return None
         K = self.mech.tangent(u, mu, T)
-        w, vec, neg = lowest_eigenvalues(K, self.M, self.mech.free, self.modes)
+        big = int(np.sum(self.mech.free)) >= LOBPCG_FROM
+        w, vec, neg = lowest_eigenvalues(K, self.M, self.mech.free, self.modes,
+                                         near_nullspace=self.mech._rigid_modes(u) if big else None)
         lam = float(w[0])
         # the critical mode (of lambda_min), scaled to a largest component of 1 for viewing
         m = vec[:, 0]
