@@ -124,7 +124,10 @@ def test_a_crossing_is_found_at_the_step_where_lambda_min_passes_zero(policy):
         assert mon.stopped is None and len(cols) == len(shifts)
     kick = mon.take_kick()
     if policy == "perturb":
-        assert np.max(np.abs(kick)) == pytest.approx(0.01) and loss["perturbed"] == 0.01
+        # the shifted tangent is a fiction the energy does not know: the descent relaxes u + a phi back
+        # to the (truly stable) mesh state, so the kick is small but there, once
+        assert loss["perturbed"] == 0.01 and "switched" in loss and kick is not None
+        assert np.max(np.abs(kick)) <= 0.01 * (1 + 1e-9)
         assert mon.take_kick() is None  # once
     else:
         assert kick is None
@@ -137,6 +140,10 @@ def test_perturb_starts_the_next_step_off_the_unstable_state(tmp_path):
                    "output.xdmf=true")
     loss = s["stability"]["losses"][0]
     assert loss["perturbed"] == 1e-3
+    # the energy descent from u + a phi at the state's own mu and T was tried; from this spinodal state
+    # (every cell inside it, the stable state at that mu a collapse) it stalls, and the next step then
+    # starts from u + a phi: the fallback, recorded as not switched
+    assert loss["switched"] is False and loss["descent_iterations"] > 0
     # the critical mode of the monitored state is in fields.xdmf, largest component 1
     with meshio.xdmf.TimeSeriesReader(str(tmp_path / "fields.xdmf")) as reader:
         reader.read_points_cells()

@@ -53,6 +53,14 @@ class FieldTransfer:
         return self.mech.solve(self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath), u0,
                                looseness=looseness)
 
+    def residual(self, u, mu, T):
+        """The residual at the fields the solve uses (for the branch switch's descent)."""
+        return self.mech.residual(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
+
+    def energy(self, u, mu, T):
+        """The energy at the fields the solve uses (for the branch switch's descent)."""
+        return self.mech.energy(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
+
     def tangent(self, u, mu, T):
         """The drained tangent at the fields the solve used (the stability monitor's operator)."""
         return self.mech.tangent(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))

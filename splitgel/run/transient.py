@@ -44,14 +44,14 @@ class TransientStability:
     """
 
     def __init__(self, scene: dict, mech, time_scale_s: float):
+        from ..mechanics.branch import default_amplitude
         from ..mechanics.stability import StabilityMonitor
-        from ..mesh.imperfection import smallest_edge
 
         st = scene["stability"]
         self.every, self.on_loss = int(st["every"]), st["on_loss"]
         self.monitor = StabilityMonitor(mech, every=1, modes=st["modes"])
         self.mech, self.time_scale_s = mech, time_scale_s
-        self.amplitude = st["perturb_amplitude"] or 1e-3 * smallest_edge(mech.mesh)
+        self.amplitude = st["perturb_amplitude"] or default_amplitude(mech.mesh)
         #: the loss that ends the run (on_loss = "stop")
         self.stopped = None
         #: the displacement to add before the next step (on_loss = "perturb")
@@ -81,11 +81,38 @@ class TransientStability:
             if self.on_loss == "stop":
                 self.stopped = ev
             elif self.on_loss == "perturb":
-                ev["perturbed"] = self.amplitude
-                log.info("stability.on_loss = perturb: the next step starts %.3g along the critical mode",
-                         self.amplitude)
-                self.kick = self.amplitude * self.monitor.mode
+                self.kick = self._switch(state, ev)
         return {"stability.lambda_min": lam, "stability.negative": self.monitor.negative}
+
+    def _switch(self, state: CoupledState, ev: dict):
+        """The change of displacement the next step starts with, off the unstable state.
+
+        Newton started at ``u + a phi`` returns to the unstable equilibrium (its step undoes
+        the perturbation, :mod:`splitgel.mechanics.branch`), so the perturbed state is first
+        relaxed at the state's own mu and T by the energy descent of
+        :func:`~splitgel.mechanics.branch.stabilised_solve`, which ends on a stable
+        equilibrium; the next step starts from there.  The accepted state itself is not
+        changed, so the solvent ledger is untouched.  If the descent fails, the next step
+        starts from ``u + a phi``.
+        """
+        from ..mechanics.branch import stabilised_solve
+
+        mode = self.monitor.mode
+        # a fixed sign (largest component positive) so that a run repeats: +phi and -phi may differ
+        phi = mode * (1.0 if mode[int(np.argmax(np.abs(mode)))] > 0 else -1.0)
+        a = self.amplitude
+        new = stabilised_solve(self.mech, state.mu, state.T, state.u + a * phi, M=self.monitor.M)
+        ev.update(perturbed=a, switched=bool(new.converged), descent_iterations=new.iterations)
+        if not new.converged:
+            log.warning("stability.on_loss = perturb at tbar = %.6g: %s; the next step starts %.3g along the "
+                        "critical mode", state.t, new.message, a)
+            return a * phi
+        kick = new.u - state.u
+        ev["max_change"] = float(np.max(np.abs(kick)))
+        log.warning("stability.on_loss = perturb at tbar = %.6g: a stable state %.3g away (largest displacement "
+                    "change) after %d descent iterations; the next step starts there", state.t, ev["max_change"],
+                    new.iterations)
+        return kick
 
     def frame_data(self, state: CoupledState) -> dict:
         """fields.xdmf's ``critical_mode``: the mode of the newest monitored state (zeros before the first)."""
