@@ -76,21 +76,24 @@ def _dense(Kf, Mf, k):
 LOBPCG_FROM = 40000
 
 
-def lobpcg_lowest(Kf, Mf, k, near_nullspace=None, X0=None, tol=1e-6, maxiter=300, seed=0, passes=4):
-    """The ``k`` lowest eigenpairs of ``Kf phi = lambda Mf phi`` by AMG-preconditioned LOBPCG.
+def lobpcg_lowest(K, M, free, k, near_nullspace=None, blocksize=3, tol=1e-4, maxiter=400, seed=0, passes=4):
+    """The ``k`` lowest eigenpairs of ``K phi = lambda M phi`` on the free dofs, by AMG-preconditioned LOBPCG.
 
-    ``Kf`` may be indefinite (the point of a stability check).  The preconditioner is a
-    V-cycle of smoothed-aggregation AMG on the surrogate ``Kf + sigma Mf``, SPD once
-    ``sigma`` exceeds ``-lambda_min``: ``sigma`` starts at a tenth of the eigenvalue scale
-    (median of diag K / diag M) and, while the pass finds eigenvalues below ``-sigma / 2``
-    or does not converge, the next pass takes ``sigma = 0.1 scale - 2 lambda_min`` and the
-    vectors found so far.  A pass has converged when every relative residual
-    ``|K v - lambda M v| / (|K v| + |lambda| |M v|)`` is below ``tol``.
+    ``K`` may be indefinite (the point of a stability check).  The preconditioner is a
+    V-cycle of smoothed-aggregation AMG on the surrogate ``K + sigma M`` of all dofs (its
+    constrained rows are identity rows, so nodal blocks stay whole and the rigid-body
+    modes stay its near-null space), applied to a free-dof vector padded with zeros and
+    restricted again.  The surrogate is SPD once ``sigma`` exceeds ``-lambda_min``:
+    ``sigma`` starts at a tenth of the eigenvalue scale (median of diag K / diag M) and,
+    while a pass finds eigenvalues below ``-sigma / 2`` or does not converge, the next
+    pass takes ``sigma = 0.1 scale - 2 lambda_min`` and the vectors found so far.  A pass
+    has converged when every relative residual ``|K v - lambda M v| / (|K v| + |lambda|
+    |M v|)`` is below ``tol``.
 
     Returns
     -------
     values : ndarray (k,), ascending
-    vectors : ndarray (n, k)
+    vectors : ndarray (nfree, k)
 
     Raises
     ------
@@ -101,24 +104,41 @@ def lobpcg_lowest(Kf, Mf, k, near_nullspace=None, X0=None, tol=1e-6, maxiter=300
 
     import pyamg  # a hard dependency (the scalable mechanics solver)
 
-    n = Kf.shape[0]
-    X = np.random.default_rng(seed).standard_normal((n, k + 2)) if X0 is None else np.asarray(X0, float)
+    idx = np.flatnonzero(free)
+    K, M = sp.csr_matrix(K), sp.csr_matrix(M)
+    Kf, Mf = K[idx][:, idx], M[idx][:, idx]
+    n, N = len(idx), K.shape[0]
+    X = np.random.default_rng(seed).standard_normal((n, k + 4))
     scale = float(np.median(np.abs(Kf.diagonal()) / Mf.diagonal()))
     sigma = 0.1 * scale
     B = None if near_nullspace is None else np.asarray(near_nullspace, float)
     worst = np.inf
     for _ in range(passes):
-        ml = pyamg.smoothed_aggregation_solver(sp.csr_matrix(Kf + sigma * Mf), B=B, symmetry="symmetric")
+        # the constrained rows of K are identity rows; M's there are masked out of the surrogate
+        A = K + sigma * sp.diags(free.astype(float)) @ M @ sp.diags(free.astype(float))
+        if blocksize > 1 and N % blocksize == 0:
+            A = A.tobsr(blocksize=(blocksize, blocksize))
+        ml = pyamg.smoothed_aggregation_solver(A, B=B, symmetry="symmetric")
+
+        def precondition(x, ml=ml):
+            x = np.asarray(x)
+            full = np.zeros((N,) + x.shape[1:])
+            full[idx] = x
+            if full.ndim == 1:
+                return ml.solve(full, maxiter=1, cycle="V", tol=1e-30)[idx]
+            return np.column_stack([ml.solve(c, maxiter=1, cycle="V", tol=1e-30) for c in full.T])[idx]
+
+        P = spla.LinearOperator((n, n), matvec=precondition, matmat=precondition, dtype=float)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # convergence is judged below, on the residuals
-            w, v = spla.lobpcg(Kf, X, B=Mf, M=ml.aspreconditioner(cycle="V"), largest=False, tol=1e-3 * tol * scale,
-                               maxiter=maxiter)
+            w, v = spla.lobpcg(Kf, X, B=Mf, M=P, largest=False, tol=1e-4 * tol * scale, maxiter=maxiter)
         order = np.argsort(w)
         w, v = w[order], v[:, order]
         Kv, Mv = Kf @ v, Mf @ v
         size = np.linalg.norm(Kv, axis=0) + np.abs(w) * np.linalg.norm(Mv, axis=0)
         res = np.linalg.norm(Kv - Mv * w, axis=0) / size
         worst = float(res[:k].max())
+        log.debug("LOBPCG pass: sigma %.3g, lambda %s, worst relative residual %.2g", sigma, w[:k], worst)
         if worst <= tol and w[0] > -0.5 * sigma:
             return w[:k], v[:, :k]
         X, sigma = v, max(sigma, 0.1 * scale - 2.0 * float(w[0]))
@@ -161,8 +181,7 @@ def lowest_eigenvalues(K, M, free, modes=3, max_shifts=40, method="auto", near_n
     n = len(idx)
     k = int(min(modes, n))
     if method == "lobpcg" or (method == "auto" and n >= LOBPCG_FROM):
-        nns = None if near_nullspace is None else np.asarray(near_nullspace)[idx]
-        w, v = lobpcg_lowest(sp.csr_matrix(Kf), sp.csr_matrix(Mf), k, near_nullspace=nns)
+        w, v = lobpcg_lowest(K, M, np.asarray(free, bool), k, near_nullspace=near_nullspace)
         vec = np.zeros((K.shape[0], len(w)))
         vec[idx] = v
         return w, vec, int(np.sum(w < 0))
