@@ -15,7 +15,7 @@ those nearest the shift.  They are the lowest when the shift lies below the spec
 which is checked by the inertia of ``K - sigma M`` (Sylvester: the signs of the pivots of
 a symmetric LDL^T-like factorisation); the same count at a shift just below zero is the
 number of negative eigenvalues.  Above :data:`LOBPCG_FROM` free dofs (or on request) the
-lowest eigenpairs come from LOBPCG instead (:func:`lobpcg_lowest`), preconditioned by
+lowest eigenpairs come from LOBPCG first (:func:`lobpcg_lowest`), preconditioned by
 smoothed-aggregation AMG built on the SPD surrogate ``K + sigma M``: no factorisation of
 the 3-D tangent, whose fill grows faster than the mesh.  LOBPCG gives no inertia, so its
 negative count is that of the computed eigenvalues (exact while fewer than ``modes`` are
@@ -71,9 +71,12 @@ def _dense(Kf, Mf, k):
     return w, v
 
 
-#: free dofs from which :func:`lowest_eigenvalues` uses LOBPCG (shift-invert below); 3-D Q2
-#: factorisations of 40k dofs take seconds and hundreds of MB, and two to four are needed per point
-LOBPCG_FROM = 40000
+#: free dofs from which :func:`lowest_eigenvalues` tries LOBPCG first (shift-invert below, and
+#: wherever LOBPCG does not converge).  Measured on Q2 cubes (loaded 2-core machine): 14.7k dofs,
+#: shift-invert 30 s / 705 MB, LOBPCG 70-97 s / 489 MB; 46.9k dofs, shift-invert 348 s / 2.9 GB,
+#: LOBPCG not converged in 4 x 400 iterations (the AMG of a Q2 tangent is a weak preconditioner).
+#: So LOBPCG is for meshes whose factorisation does not fit in memory.
+LOBPCG_FROM = 150000
 
 
 def lobpcg_lowest(K, M, free, k, near_nullspace=None, blocksize=3, tol=1e-4, maxiter=400, seed=0, passes=4):
@@ -181,10 +184,16 @@ def lowest_eigenvalues(K, M, free, modes=3, max_shifts=40, method="auto", near_n
     n = len(idx)
     k = int(min(modes, n))
     if method == "lobpcg" or (method == "auto" and n >= LOBPCG_FROM):
-        w, v = lobpcg_lowest(K, M, np.asarray(free, bool), k, near_nullspace=near_nullspace)
-        vec = np.zeros((K.shape[0], len(w)))
-        vec[idx] = v
-        return w, vec, int(np.sum(w < 0))
+        try:
+            w, v = lobpcg_lowest(K, M, np.asarray(free, bool), k, near_nullspace=near_nullspace)
+        except RuntimeError as exc:
+            if method == "lobpcg":
+                raise
+            log.warning("%s; shift-invert instead", exc)
+        else:
+            vec = np.zeros((K.shape[0], len(w)))
+            vec[idx] = v
+            return w, vec, int(np.sum(w < 0))
     # scale of the eigenvalues: diag(K)/diag(M); the first shift keeps K - sigma M regular at a fold
     scale = float(np.median(np.abs(Kf.diagonal()) / Mf.diagonal()))
     sigma = -1e-8 * scale

@@ -132,7 +132,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                            "mu and T) at the converged points of a static path, or every stability.every accepted "
                            "steps of a transient run; history column stability.lambda_min (and "
                            "stability.negative, the number of negative eigenvalues), events in summary.json; "
-                           "shift-invert Lanczos (meant for meshes up to some 1e4 dofs)"),
+                           "shift-invert Lanczos with inertia counts (LOBPCG with AMG first from 150k free dofs); one "
+                           "point of a 14.7k-dof 3-D Q2 mesh costs about 30 s"),
         "every": (1, "compute at every N-th converged point or accepted step (empty history cell elsewhere)"),
         "modes": (3, "eigenvalues computed per point"),
         "on_loss": ("report", 'what a loss of stability does: "report" (log it with its place and the region of '
