@@ -45,6 +45,8 @@ SIDE, RADIUS, THICKNESS = 3.0, 1.0, 1.0
 MESHES = {"coarse": "holey_film_coarse.msh", "medium": "holey_film.msh", "fine": "holey_film_fine.msh"}
 #: a slit's faces are taken to touch when its opening falls below this fraction of the initial one
 CONTACT = 0.05
+#: the drained path of :func:`drained_onset` (K): 303 K (the mesh state) down to the chi fit's range
+ONSET_PATH = (299.0, 295.0, 291.0, 287.0, 285.0, 283.0, 281.0, 279.0, 277.0, 275.0)
 #: the rim heights measured: the top face and mid-thickness
 HEIGHTS = {"top": THICKNESS, "mid": 0.5 * THICKNESS}
 
@@ -116,6 +118,44 @@ def run_film(scene, out: Path, contact: float = CONTACT) -> dict:
     return {"t_pattern": t_pattern, "t_contact": t_contact, "t_end": last["tbar"], "steps": len(rows) - 1,
             "wall_time_s": wall, "status": summary["status"], "message": summary["message"],
             "final": {k: v for k, v in last.items() if k != "tbar"}}
+
+
+def drained_onset(mesh, out: Path, temps=ONSET_PATH, sets=()) -> dict:
+    """The temperature at which the symmetric drained state loses stability, on one mesh.
+
+    The scene's mechanics alone (``scene.physics = ["mechanics"]``, no seed), in equilibrium
+    with the bath (mu = 0) at each ``load.T`` of ``temps``, with ``stability.monitor``: the
+    lowest eigenvalue of the drained tangent at each point, and ``T_c`` where it crosses zero
+    (linear between the two points around the crossing; None if it stays positive).
+
+    Returns
+    -------
+    dict
+        ``mesh``, ``hexes``, ``T_c``, ``lambda_min`` by T, ``wall_time_s``, ``status``.
+    """
+    import splitgel
+
+    overrides = [f'mesh.file="{MESHES.get(mesh, mesh)}"', 'scene.physics=["mechanics"]',
+                 f"load.T={list(map(float, temps))}", "stability.monitor=true", 'imperfection.kind="none"',
+                 "output.xdmf=false", "output.figures=false"] + list(sets)
+    scene = splitgel.load_scene(SCENE, overrides)
+    t0 = time.perf_counter()
+    run = splitgel.run(scene, out=out, overwrite=out.exists(), quiet=True)
+    wall = time.perf_counter() - t0
+    h = run.history
+    T, lam = h["T"].to_numpy(), h["stability.lambda_min"].to_numpy()
+    T_c = None
+    for k in range(1, len(T)):
+        if lam[k - 1] > 0 >= lam[k]:
+            T_c = float(T[k - 1] + (T[k] - T[k - 1]) * lam[k - 1] / (lam[k - 1] - lam[k]))
+            break
+    from splitgel.mesh import load
+
+    # past T_c the unseeded path stays on the symmetric branch until Newton fails near a limit
+    # point of it (status "failed"): the crossing before that is what is measured
+    return {"mesh": mesh, "hexes": int(load(HERE / MESHES.get(mesh, mesh)).t.shape[1]),
+            "T_c": T_c, "lambda_min": {f"{t:g}": float(v) for t, v in zip(T, lam)}, "wall_time_s": wall,
+            "status": run.status}
 
 
 def _top_polygons(frame_points, cells, u, zmax):

@@ -14,8 +14,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from splitgel.analysis.holes import (HoleShape, area_moments, corner_holes, full_rim, hole_shape,
-                                     perpendicular_pattern, rim_nodes, shapes_at)
+from splitgel.analysis.holes import (
+    HoleShape,
+    area_moments,
+    corner_holes,
+    full_rim,
+    hole_shape,
+    perpendicular_pattern,
+    rim_nodes,
+    shapes_at,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
