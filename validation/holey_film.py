@@ -1,0 +1,97 @@
+"""Fig. 13, the holey film: does the symmetric state lose stability at 283 K, and do slits form?
+
+Two measurements on the structured meshes of ``studies/holey_film.toml`` (docs/holey_film.md):
+
+* the **drained onset**: the scene's mechanics alone in equilibrium with the bath (mu = 0) along
+  ``load.T`` = 299 ... 275 K, no seed, ``stability.monitor``; ``T_c`` is where the lowest
+  eigenvalue of the drained tangent crosses zero (``fig13_holey_film.drained_onset``), on the
+  coarse (64 hexes), shipped (144) and, without ``--quick``, fine (512) meshes, with run times;
+* the **transient** of the scene as shipped (bath 283 K, seeded hole walls) on the coarse mesh
+  (and, without ``--quick``, the shipped one) to tbar 100, its holes measured at every step
+  (``fig13_holey_film.run_film``): the largest aspect ratio, whether perpendicular slits form,
+  and any loss of stability the transient monitor logs.
+
+What passes is the measured statement of docs/holey_film.md: every mesh's ``T_c`` lies below
+283 K and the finer pair differs by less than the coarser pair (the onset converges), and the
+283 K transient forms no perpendicular slits (largest aspect ratio below 1.5) and loses no
+stability.  The case fails if a change of the model makes the paper's pattern appear at 283 K,
+which is then the news to look at.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from pathlib import Path
+
+NAME = "holey_film"
+DESCRIPTION = ("Fig. 13 holey film: drained onset T_c per mesh (Q2, structured gmsh hexes) and the 283 K "
+               "transient's hole shapes (no slits expected at Nv = 0.01)")
+
+ROOT = Path(__file__).resolve().parent.parent
+PAPER_T = 283.0
+
+
+def _study():
+    here = str(ROOT / "studies")
+    if here not in sys.path:
+        sys.path.insert(0, here)
+    import fig13_holey_film  # noqa: PLC0415  (the study is the one home of the measurements)
+
+    return fig13_holey_film
+
+
+def _when(t):
+    return "none" if t is None else f"at tbar {t:.3g}"
+
+
+def run(out, quick: bool = False):
+    from splitgel.report import Report
+
+    study = _study()
+    meshes = ["coarse", "medium"] + ([] if quick else ["fine"])
+    transients = ["coarse"] + ([] if quick else ["medium"])
+    rows = []
+    with tempfile.TemporaryDirectory() as work:
+        work = Path(work)
+        onsets = [study.drained_onset(m, work / f"onset_{m}") for m in meshes]
+        films = []
+        for m in transients:
+            import splitgel
+
+            scene = splitgel.load_scene(study.SCENE, [f'mesh.file="{study.MESHES[m]}"', "output.xdmf=false",
+                                                      "output.figures=false"])
+            res = study.run_film(scene, work / f"film_{m}")
+            res["losses"] = splitgel.Run(work / f"film_{m}").summary.get("stability", {}).get("losses", [])
+            res["mesh"] = m
+            films.append(res)
+    best = onsets[-1]["T_c"]
+    for o in onsets:
+        err = abs(o["T_c"] - best) if (o["T_c"] is not None and best is not None) else float("nan")
+        rows.append({"series": "drained onset T_c", "mesh": o["mesh"], "hexes": o["hexes"], "T_c": o["T_c"],
+                     "error": err if o is not onsets[-1] else float("nan"), "wall_time_s": o["wall_time_s"]})
+    for f in films:
+        aspects = [v for k, v in f["final"].items() if k.endswith(".aspect")]
+        rows.append({"series": "transient 283 K", "mesh": f["mesh"], "hexes": None, "T_c": None,
+                     "error": float("nan"), "wall_time_s": f["wall_time_s"], "max_aspect": max(aspects),
+                     "t_pattern": f["t_pattern"], "losses": len(f["losses"]), "t_end": f["t_end"]})
+    for r in rows:
+        for k in ("max_aspect", "t_pattern", "losses", "t_end"):
+            r.setdefault(k, None)
+    tc = [o["T_c"] for o in onsets]
+    converging = len(tc) < 3 or (None not in tc and abs(tc[2] - tc[1]) < abs(tc[1] - tc[0]))
+    below = all(t is not None and t < PAPER_T for t in tc)
+    no_slits = all(f["t_pattern"] is None and not f["losses"] and f["status"] == "ok" for f in films)
+    passed = below and converging and no_slits
+    summary = ("Drained onset of the symmetric state (lowest eigenvalue of the drained tangent crossing zero "
+               "on the static path 299 -> 275 K, no seed): " +
+               ", ".join(f"{o['mesh']} ({o['hexes']} hexes) T_c = {o['T_c']:.2f} K in {o['wall_time_s']:.0f} s"
+                         if o["T_c"] is not None else f"{o['mesh']}: no loss" for o in onsets) + ". " +
+               " ".join(f"Transient at {PAPER_T:g} K on the {f['mesh']} mesh (seeded walls): to tbar "
+                        f"{f['t_end']:.3g} in {f['wall_time_s']:.0f} s, largest aspect ratio "
+                        f"{max(v for k, v in f['final'].items() if k.endswith('.aspect')):.3f}, "
+                        f"perpendicular slits: {_when(f['t_pattern'])}, "
+                        f"stability losses: {len(f['losses'])}." for f in films) +
+               f" Pass: every T_c below {PAPER_T:g} K, the finer pair closer than the coarser, and no slits and "
+               "no loss of stability at 283 K (the paper's pattern is not reproduced at Nv = 0.01).")
+    return Report(NAME, rows, summary=summary, passed=passed)
