@@ -7,7 +7,7 @@ Two measurements on the structured meshes of ``studies/holey_film.toml`` (docs/h
   eigenvalue of the drained tangent crosses zero (``fig13_holey_film.drained_onset``), on the
   coarse (64 hexes), shipped (144) and, without ``--quick``, fine (512) meshes, with run times;
 * the **transient** of the scene as shipped (bath 283 K, seeded hole walls) on the coarse mesh
-  (and, without ``--quick``, the shipped one) to tbar 100, its holes measured at every step
+  (and, without ``--quick``, the shipped one) to tbar 60, its holes measured at every step
   (``fig13_holey_film.run_film``): the largest aspect ratio, whether perpendicular slits form,
   and any loss of stability the transient monitor logs.
 
@@ -30,6 +30,8 @@ DESCRIPTION = ("Fig. 13 holey film: drained onset T_c per mesh (Q2, structured g
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_T = 283.0
+#: the transients' end (the scene's): past about tbar 70 the shipped mesh's steps shrink near a fold
+T_END = 60.0
 
 
 def _study():
@@ -60,7 +62,7 @@ def run(out, quick: bool = False):
             import splitgel
 
             scene = splitgel.load_scene(study.SCENE, [f'mesh.file="{study.MESHES[m]}"', "output.xdmf=false",
-                                                      "output.figures=false"])
+                                                      "output.figures=false", f"time.end={T_END}"])
             res = study.run_film(scene, work / f"film_{m}")
             res["losses"] = splitgel.Run(work / f"film_{m}").summary.get("stability", {}).get("losses", [])
             res["mesh"] = m
