@@ -119,7 +119,8 @@ def test_coarse_scene_few_steps_keeps_the_symmetric_holes_alike(tmp_path):
 
     scene = splitgel.load_scene(ROOT / "studies" / "holey_film.toml",
                                 ['mesh.file="holey_film_coarse.msh"', 'imperfection.kind="none"', "time.end=0.05",
-                                 "output.xdmf=false", "output.figures=false", "output.checkpoint_every=0"])
+                                 "output.xdmf=false", "output.figures=false", "output.checkpoint_every=0",
+                                 "stability.monitor=false"])
     p = build_mesh(scene).p.T
     centres, _ = corner_holes(3.0)
     last = None
