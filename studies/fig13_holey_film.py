@@ -212,7 +212,7 @@ def mises_maps(run_dir, png, n=4):
         ax.set_yticks([])
     fig.colorbar(pc, ax=fig.axes, shrink=0.8, label="von Mises (kT/nu), top face")
     fig.suptitle("holey film: von Mises on the deformed top face (one cell and its mirror images)", fontsize=9)
-    fig.savefig(png, dpi=120)
+    fig.savefig(png, dpi=100, bbox_inches="tight")
     return [float(t) for t, _, _ in frames]
 
 
