@@ -21,6 +21,12 @@ orientation, and the opening (smallest width across the major axis over its cent
 degrees apart.  There is no contact in the model: the run stops at the first contact of a
 slit's faces, taken as an opening below ``CONTACT`` x the initial one.
 
+What comes out (docs/holey_film.md): at 283 K no slits form.  The holes close almost uniformly
+(aspect ratios below 1.06 at tbar 60, with the diamond's orientations), because the symmetric
+drained state loses stability only below 283 K (T_c = 278.6 K on the coarse mesh, 281.8 K on
+the shipped one); below T_c the quasi-static run stops at the instability (tbar ~31).  Checked
+here: the solvent's conservation (``mass_error``) and the initial rims (round to the seed).
+
     python studies/fig13_holey_film.py --out fig13/                   # the shipped 144-hex mesh
     python studies/fig13_holey_film.py --out fig13/ --mesh coarse     # 64 hexes, about a minute
     python studies/fig13_holey_film.py --out fig13/ --set bath.T=281.0
@@ -254,6 +260,18 @@ def main(out_dir, mesh="medium", sets=None) -> dict:
     scene = splitgel.load_scene(SCENE, [f'mesh.file="{MESHES[mesh]}"'] + list(sets or []))
     res = run_film(scene, out / f"run_{mesh}")
     res["mesh"] = mesh
+    # checks against what is known without the run's mechanics: the solvent is conserved (the
+    # flux through the bath faces is the mass gained), and at t = 0 the rims are the mesh's
+    # circles, out of round by the stated seed alone (a wall offset e changes a semi-axis by e)
+    import pandas as pd
+
+    summary = splitgel.Run(out / f"run_{mesh}").summary
+    res["mass_error"] = summary.get("mass_error")
+    assert res["mass_error"] is not None and abs(res["mass_error"]) < 1e-6, res["mass_error"]
+    h0 = pd.read_csv(out / f"run_{mesh}" / "holes.csv").iloc[0]
+    seed = scene["imperfection"]["amplitude"] if scene["imperfection"]["kind"] != "none" else 0.0
+    res["initial_aspect_max"] = float(max(h0[c] for c in h0.index if c.endswith(".aspect")))
+    assert res["initial_aspect_max"] <= (RADIUS + seed) / (RADIUS - seed) + 1e-9, res["initial_aspect_max"]
     res["maps_tbar"] = mises_maps(out / f"run_{mesh}", out / f"fig13_mises_{mesh}.png")
     shape_figure(out / f"run_{mesh}" / "holes.csv", out / f"fig13_holes_{mesh}.png", res["t_pattern"])
     (out / f"fig13_{mesh}.json").write_text(json.dumps(res, indent=1))
