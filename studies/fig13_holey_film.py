@@ -57,12 +57,17 @@ ONSET_PATH = (299.0, 295.0, 291.0, 287.0, 285.0, 283.0, 281.0, 279.0, 277.0, 275
 HEIGHTS = {"top": THICKNESS, "mid": 0.5 * THICKNESS}
 
 
-def measure(points, u):
-    """The four holes' shapes at the top and mid-thickness: ``{height: [HoleShape, ...]}``."""
+def measure(points, u, tol=0.03):
+    """The four holes' shapes at the top and mid-thickness: ``{height: [HoleShape, ...]}``.
+
+    ``tol`` is the relative distance from the radius within which a node is on a hole's wall: it
+    must exceed the seed's offsets (and stay below the first cell out from the wall, 0.13 on the
+    shipped meshes' grading).
+    """
     from splitgel.analysis.holes import corner_holes, shapes_at
 
     centres, _ = corner_holes(SIDE)
-    return {k: shapes_at(points, u, centres, RADIUS, z) for k, z in HEIGHTS.items()}
+    return {k: shapes_at(points, u, centres, RADIUS, z, tol) for k, z in HEIGHTS.items()}
 
 
 def pattern(shapes) -> bool:
@@ -97,12 +102,14 @@ def run_film(scene, out: Path, contact: float = CONTACT) -> dict:
     from splitgel.run.setup import build_mesh
 
     points = build_mesh(scene).p.T   # the mesh the run integrates on (imperfection included)
+    imp = scene["imperfection"]
+    tol = max(0.03, 2.0 * imp["amplitude"] / RADIUS) if imp["kind"] != "none" else 0.03
     rows, first, t_pattern, t_contact = [], None, None, None
     t0 = time.perf_counter()
     gen = splitgel.simulate(scene, out=out, overwrite=out.exists())
     try:
         for t, st in gen:
-            shapes = measure(points, st.u)
+            shapes = measure(points, st.u, tol)
             row = _row(t, shapes)
             rows.append(row)
             openings = np.array([s.opening for ss in shapes.values() for s in ss])
