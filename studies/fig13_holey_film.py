@@ -149,13 +149,14 @@ def drained_onset(mesh, out: Path, temps=ONSET_PATH, sets=()) -> dict:
     import splitgel
 
     overrides = [f'mesh.file="{MESHES.get(mesh, mesh)}"', 'scene.physics=["mechanics"]',
-                 f"load.T={list(map(float, temps))}", "stability.monitor=true", 'imperfection.kind="none"',
+                 f"load.T={list(map(float, temps))}", "stability.monitor=true", "stability.every=1",
+                 'imperfection.kind="none"',
                  "output.xdmf=false", "output.figures=false"] + list(sets)
     scene = splitgel.load_scene(SCENE, overrides)
     t0 = time.perf_counter()
     run = splitgel.run(scene, out=out, overwrite=out.exists(), quiet=True)
     wall = time.perf_counter() - t0
-    h = run.history
+    h = run.history.dropna(subset=["stability.lambda_min"])
     T, lam = h["T"].to_numpy(), h["stability.lambda_min"].to_numpy()
     T_c = None
     for k in range(1, len(T)):
