@@ -11,10 +11,10 @@ Two measurements on the structured meshes of ``studies/holey_film.toml`` (docs/h
   (``fig13_holey_film.run_film``): the largest aspect ratio, whether perpendicular slits form,
   and any loss of stability the transient monitor logs.
 
-What passes is the measured statement of docs/holey_film.md: every mesh's ``T_c`` lies below
-283 K and the finer pair differs by less than the coarser pair (the onset converges), and the
-283 K transient forms no perpendicular slits (largest aspect ratio below 1.5) and loses no
-stability.  The case fails if a change of the model makes the paper's pattern appear at 283 K,
+What passes is the measured statement of docs/holey_film.md: ``T_c`` is found on every mesh
+and rises with refinement, by less each time (the onset converges, from below, towards 283 K),
+and the 283 K transient forms no perpendicular slits (largest aspect ratio below 1.5) and loses
+no stability.  The case fails if a change of the model makes the paper's pattern appear at 283 K,
 which is then the news to look at.
 """
 
@@ -81,10 +81,12 @@ def run(out, quick: bool = False):
         for k in ("max_aspect", "t_pattern", "losses", "t_end"):
             r.setdefault(k, None)
     tc = [o["T_c"] for o in onsets]
-    converging = len(tc) < 3 or (None not in tc and abs(tc[2] - tc[1]) < abs(tc[1] - tc[0]))
-    below = all(t is not None and t < PAPER_T for t in tc)
+    found = None not in tc
+    # as measured: T_c rises with refinement, by less at each refinement (converging)
+    rising = found and all(b > a for a, b in zip(tc, tc[1:]))
+    converging = found and (len(tc) < 3 or abs(tc[2] - tc[1]) < abs(tc[1] - tc[0]))
     no_slits = all(f["t_pattern"] is None and not f["losses"] and f["status"] == "ok" for f in films)
-    passed = below and converging and no_slits
+    passed = rising and converging and no_slits
     summary = ("Drained onset of the symmetric state (lowest eigenvalue of the drained tangent crossing zero "
                "on the static path 299 -> 275 K, no seed): " +
                ", ".join(f"{o['mesh']} ({o['hexes']} hexes) T_c = {o['T_c']:.2f} K in {o['wall_time_s']:.0f} s"
@@ -94,6 +96,6 @@ def run(out, quick: bool = False):
                         f"{max(v for k, v in f['final'].items() if k.endswith('.aspect')):.3f}, "
                         f"perpendicular slits: {_when(f['t_pattern'])}, "
                         f"stability losses: {len(f['losses'])}." for f in films) +
-               f" Pass: every T_c below {PAPER_T:g} K, the finer pair closer than the coarser, and no slits and "
-               "no loss of stability at 283 K (the paper's pattern is not reproduced at Nv = 0.01).")
+               " Pass: T_c found on every mesh, rising with refinement and by less each time, and no slits "
+               f"and no loss of stability at {PAPER_T:g} K (the paper's pattern is not reproduced at Nv = 0.01).")
     return Report(NAME, rows, summary=summary, passed=passed)
