@@ -23,8 +23,9 @@ slit's faces, taken as an opening below ``CONTACT`` x the initial one.
 
 What comes out (docs/holey_film.md): at 283 K no slits form.  The holes close almost uniformly
 (aspect ratios below 1.06 at tbar 60, with the diamond's orientations), because the symmetric
-drained state loses stability only below 283 K (T_c = 278.6 K on the coarse mesh, 281.8 K on
-the shipped one); below T_c the quasi-static run stops at the instability (tbar ~31).  Checked
+drained state loses stability only below 283 K on the coarse and shipped meshes (T_c = 278.6
+and 281.8 K); on the fine one its path ends at 283.56 K, so the converged onset lies at or above
+the paper's load.  Past the onset the quasi-static run stops at the instability (tbar ~31).  Checked
 here: the solvent's conservation (``mass_error``) and the initial rims (round to the seed).
 
     python studies/fig13_holey_film.py --out fig13/                   # the shipped 144-hex mesh
@@ -144,7 +145,8 @@ def drained_onset(mesh, out: Path, temps=ONSET_PATH, sets=()) -> dict:
     Returns
     -------
     dict
-        ``mesh``, ``hexes``, ``T_c``, ``lambda_min`` by T, ``wall_time_s``, ``status``.
+        ``mesh``, ``hexes``, ``T_c``, ``T_stop`` (where a failed path ended), ``onset`` (``T_c``,
+        else ``T_stop``), ``lambda_min`` by T, ``wall_time_s``, ``status``.
     """
     import splitgel
 
@@ -167,8 +169,13 @@ def drained_onset(mesh, out: Path, temps=ONSET_PATH, sets=()) -> dict:
 
     # past T_c the unseeded path stays on the symmetric branch until Newton fails near a limit
     # point of it (status "failed"): the crossing before that is what is measured
+    # without a crossing the path may still end above the last point: Newton fails where the
+    # symmetric state's tangent turns singular (the fine mesh's path ends at 283.56 K that way)
+    stopped = run.summary.get("stopped_at") or {}
+    T_stop = float(stopped["T"]) if run.status == "failed" and "T" in stopped else None
     return {"mesh": mesh, "hexes": int(load(HERE / MESHES.get(mesh, mesh)).t.shape[1]),
-            "T_c": T_c, "lambda_min": {f"{t:g}": float(v) for t, v in zip(T, lam)}, "wall_time_s": wall,
+            "T_c": T_c, "T_stop": T_stop, "onset": T_c if T_c is not None else T_stop,
+            "lambda_min": {f"{t:g}": float(v) for t, v in zip(T, lam)}, "wall_time_s": wall,
             "status": run.status}
 
 
