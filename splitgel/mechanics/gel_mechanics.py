@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+import scipy.sparse as sp
 import skfem
 
 from ..errors import InputError
@@ -78,6 +79,11 @@ class GelMechanics:
     du_tol : float
         Tolerance on the last increment, relative to the mesh size.
     maxiter : int
+    contact : dict, optional
+        Frictionless self-contact of a 2-D free surface (crease folds):
+        ``{"faces": [...], "penalty": eps, "depth": d}``, see
+        :class:`splitgel.mechanics.contact.SelfContact`; its energy, force and stiffness
+        join the residual and tangent.  None: no contact.
 
     Attributes
     ----------
@@ -96,7 +102,7 @@ class GelMechanics:
 
     def __init__(self, mesh, gel: Gel, F0=1.0, kind="3d", order=1, bcs=None, T_ref=None,
                  solver="superlu", intorder=None, rtol=1e-10, du_tol=1e-8, maxiter=30,
-                 reuse_factorization=False):
+                 reuse_factorization=False, contact=None):
         if kind not in KINDS:
             raise InputError(f"unknown mechanics kind {kind!r}; use one of {', '.join(KINDS)}")
         dim = mesh.dim()
@@ -164,6 +170,11 @@ class GelMechanics:
         size = float(np.ptp(mesh.p, axis=1).max())
         self.du_tol = float(du_tol) * size
         self._vbasis = None
+        self.contact = None
+        if contact:
+            from .contact import SelfContact
+
+            self.contact = SelfContact(self.sbasis, contact["faces"], contact["penalty"], contact.get("depth"))
         self._centroids = mesh.p[:, mesh.t].mean(axis=1)
         log.info("mechanics %s order %d on %d elements: %d dofs, %d constrained, intorder %d",
                  kind, self.order, self.nel, self.ndofs, len(self.dirichlet_dofs), self.intorder)
@@ -281,6 +292,8 @@ class GelMechanics:
             P = self._stress_pairs(F, mu, T, scale)
         re = self.op.divergence(P)
         r = self.scatter.vector(re)
+        if self.contact is not None:
+            r += self.contact.residual(u)
         r[~self.free] = 0.0
         return r, None
 
@@ -288,7 +301,12 @@ class GelMechanics:
         """Tangent matrix (CSR) with identity rows/columns at constrained dofs."""
         mu, T, scale = self._fields(mu, T)
         F, _ = self.kinematics(u)
-        return self.scatter.matrix(self._element_tangents(F, mu, T, scale))
+        K = self.scatter.matrix(self._element_tangents(F, mu, T, scale))
+        if self.contact is not None:
+            # constrained rows and columns stay the identity's
+            keep = sp.diags(self.free.astype(float))
+            K = (K + keep @ self.contact.tangent(u) @ keep).tocsr()
+        return K
 
     def _element_tangents(self, F, mu, T, scale):
         if self._structured is None:
@@ -319,7 +337,8 @@ class GelMechanics:
         F, _ = self.kinematics(u)
         if self._admissible(F) is not None:
             return np.inf
-        return float(np.sum(law.energy(F, mu, T, self.gel) * scale * self.dx / self.J0))
+        E = float(np.sum(law.energy(F, mu, T, self.gel) * scale * self.dx / self.J0))
+        return E + (self.contact.energy(u) if self.contact is not None else 0.0)
 
     # -- solve ----------------------------------------------------------------------
     def forget_factorizations(self):

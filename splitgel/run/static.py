@@ -21,9 +21,13 @@ def build_mechanics(scene, mesh, gel, F0, reuse_factorization=False):
     from ..mechanics import GelMechanics
 
     sv = scene["solver"]
+    ct = scene.get("contact", {})
+    contact = ({"faces": ct["faces"], "penalty": ct["penalty"], "depth": ct["depth"] or None}
+               if ct.get("faces") else None)
     return GelMechanics(mesh, gel, F0=F0, kind=scene["scene"]["kind"], order=scene["mesh"]["order"],
                         bcs=mechanics_bcs(scene), T_ref=scene["initial"]["T"], solver=sv["linear"],
-                        rtol=sv["newton_rtol"], maxiter=sv["newton_maxit"], reuse_factorization=reuse_factorization)
+                        rtol=sv["newton_rtol"], maxiter=sv["newton_maxit"], reuse_factorization=reuse_factorization,
+                        contact=contact)
 
 
 def build_static(scene: dict) -> dict:

@@ -136,6 +136,14 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                               'class: limit point or bifurcation) or "stop" (also end the path there, status ok, '
                               'the loss in the message); "perturb" (branch switching) is not implemented'),
     },
+    "contact": {
+        "faces": ([], "2-D scenes: boundary names of a free surface that may fold onto itself (creases); "
+                      "frictionless node-to-segment penalty self-contact (splitgel.mechanics.contact); [] = off"),
+        "penalty": (100.0, "contact pressure (kT/nu) per mesh length of penetration; the largest penetration "
+                           "is in summary.json (contact.max_penetration): keep it well below the surface cells"),
+        "depth": (0.0, "largest penetration (mesh lengths) still taken as contact; 0 = the longest surface "
+                       "segment"),
+    },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),
         "xdmf": (True, "write fields.xdmf for ParaView"),

@@ -1,0 +1,250 @@
+"""Frictionless self-contact of a 2-D free surface: node-to-segment penalty.
+
+A crease is a fold of the free surface onto itself.  Without contact the two
+flanks of the fold pass through each other; with it they close and press.
+
+The surface (the boundary facets named in ``faces``) is cut into straight
+**segments** between consecutive surface nodes (a Q2 edge gives two: vertex-mid,
+mid-vertex), and every surface node is a **slave** that may not enter the body
+through a segment that does not contain it.  For a slave ``x_s`` and a segment
+``(x_a, x_b)`` with ``d = x_b - x_a``, ``r = x_s - x_a``, ``L = |d|``:
+
+    xi = r . d / L^2           (projection, the pair counts for 0 <= xi <= 1)
+    g  = s (Q d) . r / L       (signed gap, Q the +90 degree rotation, s = +-1 so
+                                that g > 0 outside the body)
+
+and a penetrating pair (``g < 0`` and ``-g`` below the search depth) stores the
+energy ``w_s eps g^2 / 2``: ``w_s`` is the slave's tributary length in the mesh
+state, so ``p = -eps g`` is the contact pressure (kT/nu, force per length per
+unit out-of-plane depth).  The residual is the energy's gradient and the
+tangent its Hessian, both exact for a fixed set of pairs (the pairs are searched
+anew at every evaluation; switching pairs is the penalty method's usual kink):
+
+    dg/dr = s Q d / L,   dg/dd = -s (Q r / L + c d / L^3),   c = (Q d) . r
+    d2g/dr dd = s (Q / L - Q d d^T / L^3)
+    d2g/dd2   = s ((Q r d^T + d (Q r)^T) / L^3 - c I / L^3 + 3 c d d^T / L^5)
+
+Everything here is vectorised over pairs; :class:`SelfContact` holds the surface
+and maps to the global displacement dofs (layout ``dim * node + component``, the
+one of :class:`~splitgel.mechanics.gel_mechanics.GelMechanics`).
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+
+log = logging.getLogger(__name__)
+
+#: +90 degree rotation: Q d is the left normal of d
+_Q = np.array([[0.0, -1.0], [1.0, 0.0]])
+
+
+def project(xs, xa, xb):
+    """Projection parameter ``xi`` and unsigned-orientation gap ``c / L`` of slaves on segments.
+
+    Parameters
+    ----------
+    xs, xa, xb : ndarray (..., 2)
+        Slave point, segment start and end.
+
+    Returns
+    -------
+    xi, h : ndarray (...)
+        ``xi = r.d / L^2`` and ``h = (Q d).r / L`` (positive on the left of ``d``).
+    """
+    d, r = xb - xa, xs - xa
+    L2 = np.einsum("...i,...i->...", d, d)
+    xi = np.einsum("...i,...i->...", r, d) / L2
+    h = (d[..., 0] * r[..., 1] - d[..., 1] * r[..., 0]) / np.sqrt(L2)
+    return xi, h
+
+
+def gap_derivatives(xs, xa, xb, sign):
+    """Gap ``g``, its gradient and Hessian with respect to ``(x_s, x_a, x_b)`` (6 coordinates).
+
+    Parameters
+    ----------
+    xs, xa, xb : ndarray (n, 2)
+    sign : ndarray (n,)
+        ``s = +-1``: the side of the segment that is outside the body.
+
+    Returns
+    -------
+    g : ndarray (n,)
+    dg : ndarray (n, 6)
+    d2g : ndarray (n, 6, 6)
+    """
+    d, r = xb - xa, xs - xa
+    L = np.sqrt(np.einsum("ni,ni->n", d, d))
+    Qd, Qr = d @ _Q.T, r @ _Q.T
+    c = np.einsum("ni,ni->n", Qd, r)
+    s = np.asarray(sign, float)
+    g = s * c / L
+    L1, L3, L5 = L[:, None], L[:, None, None] ** 3, L[:, None, None] ** 5
+    g_r = s[:, None] * Qd / L1
+    g_d = -s[:, None] * (Qr / L1 + c[:, None] * d / L1**3)
+    ddT = np.einsum("ni,nj->nij", d, d)
+    H_rd = s[:, None, None] * (_Q[None] / L[:, None, None] - np.einsum("ij,nj,nk->nik", _Q, d, d) / L3)
+    H_dd = s[:, None, None] * ((np.einsum("ni,nj->nij", Qr, d) + np.einsum("ni,nj->nij", d, Qr)) / L3
+                               - c[:, None, None] * np.eye(2)[None] / L3 + 3.0 * c[:, None, None] * ddT / L5)
+    # chain rule to x = (x_s, x_a, x_b): r = x_s - x_a, d = x_b - x_a
+    B = np.zeros((4, 6))
+    B[0:2, 0:2], B[0:2, 2:4] = np.eye(2), -np.eye(2)
+    B[2:4, 2:4], B[2:4, 4:6] = -np.eye(2), np.eye(2)
+    grd = np.concatenate([g_r, g_d], axis=1)  # (n, 4)
+    H = np.zeros((len(g), 4, 4))
+    H[:, 0:2, 2:4] = H_rd
+    H[:, 2:4, 0:2] = H_rd.transpose(0, 2, 1)
+    H[:, 2:4, 2:4] = H_dd
+    return g, grd @ B, np.einsum("ai,nab,bj->nij", B, H, B)
+
+
+def penalty_terms(xs, xa, xb, sign, weight, eps):
+    """Energy, force vector (n, 6) and stiffness (n, 6, 6) of penetrating pairs.
+
+    ``E = w eps g^2 / 2`` for ``g < 0`` (zero otherwise); the force is ``dE/dx`` and the
+    stiffness ``w eps (dg dg^T + g d2g)``.
+    """
+    g, dg, d2g = gap_derivatives(xs, xa, xb, sign)
+    gm = np.minimum(g, 0.0)
+    k = np.asarray(weight, float) * float(eps)
+    on = (g < 0.0).astype(float)
+    E = 0.5 * k * gm**2
+    f = (k * gm)[:, None] * dg
+    K = (k * on)[:, None, None] * np.einsum("ni,nj->nij", dg, dg) + (k * gm)[:, None, None] * d2g
+    return E, f, K, g
+
+
+class SelfContact:
+    """Frictionless node-to-segment self-contact of the named boundary faces of a 2-D mesh.
+
+    Parameters
+    ----------
+    basis : skfem.CellBasis
+        The scalar basis of the displacement (its nodes are the contact nodes).
+    faces : sequence of str
+        Boundary names of the surface that may fold onto itself.
+    penalty : float
+        ``eps`` (kT/nu per mesh length): contact pressure per unit penetration.
+    depth : float, optional
+        Largest penetration that still counts as contact (mesh lengths); default: the
+        largest segment length in the mesh state (deeper points are far parts of the
+        body seen through it, not contact).
+    """
+
+    def __init__(self, basis, faces, penalty, depth=None):
+        mesh = basis.mesh
+        if mesh.dim() != 2:
+            raise InputError("contact is implemented for 2-D (plane-strain) meshes only")
+        if not (np.isfinite(penalty) and penalty > 0):
+            raise InputError(f"contact.penalty must be positive, got {penalty!r}")
+        known = mesh.boundaries or {}
+        missing = [f for f in faces if f not in known]
+        if missing:
+            raise InputError(f"contact.faces {missing} are not boundaries of the mesh (it has: "
+                             f"{', '.join(sorted(known))})")
+        self.eps = float(penalty)
+        facets = np.unique(np.concatenate([np.asarray(known[f]) for f in faces]))
+        vdofs = basis.nodal_dofs[0]
+        fdofs = basis.facet_dofs[0] if basis.facet_dofs.size else None
+        segs, sgn = [], []
+        X = basis.doflocs
+        cent = mesh.p[:, mesh.t].mean(axis=1)
+        for f in facets:
+            a, b = vdofs[mesh.facets[0, f]], vdofs[mesh.facets[1, f]]
+            chain = [a, fdofs[f], b] if fdofs is not None else [a, b]
+            # outward: from the owning element's centroid to the facet
+            out = X[:, chain].mean(axis=1) - cent[:, mesh.f2t[0, f]]
+            d = X[:, b] - X[:, a]
+            s = 1.0 if (_Q @ d) @ out > 0 else -1.0
+            for i in range(len(chain) - 1):
+                segs.append((chain[i], chain[i + 1]))
+                sgn.append(s)
+        self.segments = np.array(segs, dtype=int)  # (nseg, 2) scalar node ids
+        self.sign = np.array(sgn)
+        self.nodes = np.unique(self.segments)
+        L0 = np.linalg.norm(X[:, self.segments[:, 1]] - X[:, self.segments[:, 0]], axis=0)
+        w = np.zeros(X.shape[1])
+        np.add.at(w, self.segments[:, 0], 0.5 * L0)
+        np.add.at(w, self.segments[:, 1], 0.5 * L0)
+        self.weight = w  # tributary length per node (mesh state)
+        self.depth = float(depth) if depth else float(L0.max())
+        self.X = X
+        self.last = {"pairs": 0, "max_pressure": 0.0, "max_penetration": 0.0}
+        log.info("contact on %s: %d nodes, %d segments, penalty %g, depth %g", ", ".join(faces),
+                 len(self.nodes), len(self.segments), self.eps, self.depth)
+
+    def positions(self, u):
+        """Current positions (2, nnodes) of every node of the basis."""
+        return self.X + np.asarray(u).reshape(-1, 2).T
+
+    def pairs(self, u):
+        """Active pairs at the state ``u``: ``(slave, segment)`` index arrays.
+
+        For each surface node: among the segments that do not contain it, onto which it
+        projects inside (0 <= xi <= 1) and below which it lies by less than ``depth``,
+        the one with the smallest penetration.
+        """
+        x = self.positions(u)
+        xs = x[:, self.nodes].T[:, None, :]
+        xa, xb = x[:, self.segments[:, 0]].T[None], x[:, self.segments[:, 1]].T[None]
+        xi, h = project(xs, xa, xb)
+        g = h * self.sign[None]
+        own = (self.segments[None, :, 0] == self.nodes[:, None]) | (self.segments[None, :, 1] == self.nodes[:, None])
+        ok = (xi >= 0.0) & (xi <= 1.0) & (g < 0.0) & (-g < self.depth) & ~own
+        if not ok.any():
+            return np.zeros(0, int), np.zeros(0, int)
+        gm = np.where(ok, -g, np.inf)
+        best = np.argmin(gm, axis=1)
+        hit = np.isfinite(gm[np.arange(len(self.nodes)), best])
+        return self.nodes[hit], best[hit]
+
+    def _terms(self, u):
+        slave, seg = self.pairs(u)
+        if slave.size == 0:
+            self.last = {"pairs": 0, "max_pressure": 0.0, "max_penetration": 0.0}
+            return None
+        x = self.positions(u)
+        a, b = self.segments[seg, 0], self.segments[seg, 1]
+        E, f, K, g = penalty_terms(x[:, slave].T, x[:, a].T, x[:, b].T, self.sign[seg], self.weight[slave], self.eps)
+        nodes = np.stack([slave, a, b], axis=1)  # (n, 3)
+        dofs = (2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
+        self.last = {"pairs": int(slave.size), "max_pressure": float(self.eps * max(0.0, -g.min())),
+                     "max_penetration": float(max(0.0, -g.min()))}
+        return E, f, K, dofs, slave, g
+
+    def energy(self, u):
+        """Penalty energy at ``u``."""
+        t = self._terms(u)
+        return 0.0 if t is None else float(t[0].sum())
+
+    def residual(self, u):
+        """Contact force on every displacement dof (ndofs,)."""
+        r = np.zeros(np.asarray(u).size)
+        t = self._terms(u)
+        if t is not None:
+            np.add.at(r, t[3].ravel(), t[1].ravel())
+        return r
+
+    def tangent(self, u):
+        """Contact stiffness (CSR, ndofs x ndofs) for the pairs active at ``u``."""
+        n = np.asarray(u).size
+        t = self._terms(u)
+        if t is None:
+            return sp.csr_matrix((n, n))
+        dofs, K = t[3], t[2]
+        rows = np.repeat(dofs, 6, axis=1).ravel()
+        cols = np.tile(dofs, (1, 6)).ravel()
+        return sp.csr_matrix((K.ravel(), (rows, cols)), shape=(n, n))
+
+    def pressures(self, u):
+        """``(slave node ids, contact pressure eps (-g))`` of the active pairs at ``u``."""
+        t = self._terms(u)
+        if t is None:
+            return np.zeros(0, int), np.zeros(0)
+        return t[4], self.eps * np.maximum(0.0, -t[5])
