@@ -135,9 +135,12 @@ class SelfContact:
         Largest penetration that still counts as contact (mesh lengths); default: the
         largest segment length in the mesh state (deeper points are far parts of the
         body seen through it, not contact).
+    relax : bool
+        Tells the mechanics to retry a failed Newton solve by pseudo-transient
+        continuation (the snap of a crease).
     """
 
-    def __init__(self, basis, faces, penalty, depth=None):
+    def __init__(self, basis, faces, penalty, depth=None, relax=True):
         mesh = basis.mesh
         if mesh.dim() != 2:
             raise InputError("contact is implemented for 2-D (plane-strain) meshes only")
@@ -149,6 +152,8 @@ class SelfContact:
             raise InputError(f"contact.faces {missing} are not boundaries of the mesh (it has: "
                              f"{', '.join(sorted(known))})")
         self.eps = float(penalty)
+        self.relax = bool(relax)
+        self.facing = 0.5  # -cos of the smallest angle between facing normals (120 degrees)
         facets = np.unique(np.concatenate([np.asarray(known[f]) for f in faces]))
         vdofs = basis.nodal_dofs[0]
         fdofs = basis.facet_dofs[0] if basis.facet_dofs.size else None
@@ -183,12 +188,19 @@ class SelfContact:
         """Current positions (2, nnodes) of every node of the basis."""
         return self.X + np.asarray(u).reshape(-1, 2).T
 
+    def normals(self, x):
+        """Outward unit normals (2, nseg) of the segments at the node positions ``x`` (2, nnodes)."""
+        d = x[:, self.segments[:, 1]] - x[:, self.segments[:, 0]]
+        n = self.sign * (_Q @ d)
+        return n / np.linalg.norm(n, axis=0)
+
     def pairs(self, u):
         """Active pairs at the state ``u``: ``(slave, segment)`` index arrays.
 
         For each surface node: among the segments that do not contain it, onto which it
         projects inside (0 <= xi <= 1) and below which it lies by less than ``depth``,
-        the one with the smallest penetration.
+        the one with the smallest penetration; slave and segment must face each other
+        (their outward normals more than 120 degrees apart).
         """
         x = self.positions(u)
         xs = x[:, self.nodes].T[:, None, :]
@@ -196,7 +208,16 @@ class SelfContact:
         xi, h = project(xs, xa, xb)
         g = h * self.sign[None]
         own = (self.segments[None, :, 0] == self.nodes[:, None]) | (self.segments[None, :, 1] == self.nodes[:, None])
-        ok = (xi >= 0.0) & (xi <= 1.0) & (g < 0.0) & (-g < self.depth) & ~own
+        # facing surfaces only: the slave's outward normal against the segment's (a fold's
+        # flanks face each other; a node seen through the body near a corner does not)
+        nm = self.normals(x)
+        acc = np.zeros_like(x)
+        np.add.at(acc.T, self.segments[:, 0], nm.T)
+        np.add.at(acc.T, self.segments[:, 1], nm.T)
+        ns = acc[:, self.nodes]
+        ns = ns / np.maximum(np.linalg.norm(ns, axis=0), 1e-300)
+        facing = (ns.T @ nm) < -self.facing
+        ok = (xi >= 0.0) & (xi <= 1.0) & (g < 0.0) & (-g < self.depth) & ~own & facing
         if not ok.any():
             return np.zeros(0, int), np.zeros(0, int)
         gm = np.where(ok, -g, np.inf)

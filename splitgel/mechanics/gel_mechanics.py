@@ -81,9 +81,11 @@ class GelMechanics:
     maxiter : int
     contact : dict, optional
         Frictionless self-contact of a 2-D free surface (crease folds):
-        ``{"faces": [...], "penalty": eps, "depth": d}``, see
+        ``{"faces": [...], "penalty": eps, "depth": d, "relax": True}``, see
         :class:`splitgel.mechanics.contact.SelfContact`; its energy, force and stiffness
-        join the residual and tangent.  None: no contact.
+        join the residual and tangent.  With ``relax`` a solve whose Newton fails is
+        retried by pseudo-transient continuation (:mod:`splitgel.mechanics.relax`), which
+        follows a snap (a crease closing) to the next stable state.  None: no contact.
 
     Attributes
     ----------
@@ -174,7 +176,8 @@ class GelMechanics:
         if contact:
             from .contact import SelfContact
 
-            self.contact = SelfContact(self.sbasis, contact["faces"], contact["penalty"], contact.get("depth"))
+            self.contact = SelfContact(self.sbasis, contact["faces"], contact["penalty"], contact.get("depth"),
+                                       relax=contact.get("relax", True))
         self._centroids = mesh.p[:, mesh.t].mean(axis=1)
         log.info("mechanics %s order %d on %d elements: %d dofs, %d constrained, intorder %d",
                  kind, self.order, self.nel, self.ndofs, len(self.dirichlet_dofs), self.intorder)
@@ -422,6 +425,23 @@ class GelMechanics:
                          looseness * self.du_tol, maxiter or self.maxiter, cache=self._factors)
         if not res.converged and self._factors is not None:
             self._factors.clear()
+        if not res.converged and self.contact is not None and self.contact.relax:
+            # past a snap (a crease closing) there is no nearby root: relax to the next stable state
+            from .relax import pseudo_transient
+
+            log.info("Newton failed at T=%s mu=%s (%s): pseudo-transient continuation", np.mean(T), np.mean(mu),
+                     res.message)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                res2 = pseudo_transient(lambda v: self.residual(v, mu, T), tangent, self.solve_linear, u, self.free,
+                                        looseness * self.rtol * self.force_scale, looseness * self.du_tol)
+            res2.iterations += res.iterations
+            res2.factorizations += res.factorizations
+            res2.linear_solves += res.linear_solves
+            res2.time_assembly += res.time_assembly
+            res2.time_solve += res.time_solve
+            if not res2.converged:
+                res2.message = f"{res.message}; then {res2.message}"
+            res = res2
         self._count(res, stats, before)
         log.debug("solve at T=%s mu=%s: %s", np.mean(T), np.mean(mu), res.message)
         return res

@@ -22,7 +22,8 @@ def build_mechanics(scene, mesh, gel, F0, reuse_factorization=False):
 
     sv = scene["solver"]
     ct = scene.get("contact", {})
-    contact = ({"faces": ct["faces"], "penalty": ct["penalty"], "depth": ct["depth"] or None}
+    contact = ({"faces": ct["faces"], "penalty": ct["penalty"], "depth": ct["depth"] or None,
+                "relax": ct["relax"]}
                if ct.get("faces") else None)
     return GelMechanics(mesh, gel, F0=F0, kind=scene["scene"]["kind"], order=scene["mesh"]["order"],
                         bcs=mechanics_bcs(scene), T_ref=scene["initial"]["T"], solver=sv["linear"],

@@ -120,7 +120,8 @@ class XdmfSeries:
             out.append(f'<Geometry GeometryType="XYZ"><DataItem Dimensions="{self.npoints} 3" '
                        f'Format="HDF">{h5}:/points</DataItem></Geometry>')
             for name, (center, shape) in meta.items():
-                atype = "Vector" if len(shape) == 2 else "Scalar"
+                # (n, 9): a 3 x 3 tensor row-major (log_strain); (n, 3): a vector
+                atype = "Scalar" if len(shape) == 1 else "Tensor" if shape[1] == 9 else "Vector"
                 dims = " ".join(str(s) for s in shape)
                 out.append(f'<Attribute Name="{escape(name)}" AttributeType="{atype}" Center="{center}">'
                            f'<DataItem Dimensions="{dims}" Format="HDF">{h5}:/frame{k}/{escape(name)}'

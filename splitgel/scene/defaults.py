@@ -163,6 +163,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                            "is in summary.json (contact.max_penetration): keep it well below the surface cells"),
         "depth": (0.0, "largest penetration (mesh lengths) still taken as contact; 0 = the longest surface "
                        "segment"),
+        "relax": (True, "a load step whose Newton solve fails is retried by pseudo-transient continuation "
+                        "(a damped gradient flow to the next stable state: the snap of a crease)"),
     },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),
