@@ -132,12 +132,12 @@ class SelfContact:
     penalty : float
         ``eps`` (kT/nu per mesh length): contact pressure per unit penetration.
     depth : float, optional
-        Largest penetration that still counts as contact (mesh lengths); default: the
-        largest segment length in the mesh state (deeper points are far parts of the
+        Largest penetration that still counts as contact (mesh lengths); default: twice
+        the largest segment length in the mesh state (deeper points are far parts of the
         body seen through it, not contact).
     relax : bool
-        Tells the mechanics to retry a failed Newton solve by pseudo-transient
-        continuation (the snap of a crease).
+        Tells the mechanics to retry a failed Newton solve by a damped descent of the
+        energy (the snap of a crease, :mod:`splitgel.mechanics.relax`).
     """
 
     def __init__(self, basis, faces, penalty, depth=None, relax=True):
@@ -178,7 +178,10 @@ class SelfContact:
         np.add.at(w, self.segments[:, 0], 0.5 * L0)
         np.add.at(w, self.segments[:, 1], 0.5 * L0)
         self.weight = w  # tributary length per node (mesh state)
-        self.depth = float(depth) if depth else float(L0.max())
+        self.min_segment = float(L0.min())
+        # deep enough to see a node a few load steps through the surface; the facing test
+        # keeps far parts of the body seen through it out
+        self.depth = float(depth) if depth else 2.0 * float(L0.max())
         self.X = X
         self.last = {"pairs": 0, "max_pressure": 0.0, "max_penetration": 0.0}
         log.info("contact on %s: %d nodes, %d segments, penalty %g, depth %g", ", ".join(faces),

@@ -84,8 +84,8 @@ class GelMechanics:
         ``{"faces": [...], "penalty": eps, "depth": d, "relax": True}``, see
         :class:`splitgel.mechanics.contact.SelfContact`; its energy, force and stiffness
         join the residual and tangent.  With ``relax`` a solve whose Newton fails is
-        retried by pseudo-transient continuation (:mod:`splitgel.mechanics.relax`), which
-        follows a snap (a crease closing) to the next stable state.  None: no contact.
+        retried by a damped Newton descent of the energy (:mod:`splitgel.mechanics.relax`),
+        which follows a snap (a crease closing) to the next stable state.  None: no contact.
 
     Attributes
     ----------
@@ -426,14 +426,14 @@ class GelMechanics:
         if not res.converged and self._factors is not None:
             self._factors.clear()
         if not res.converged and self.contact is not None and self.contact.relax:
-            # past a snap (a crease closing) there is no nearby root: relax to the next stable state
-            from .relax import pseudo_transient
+            # past a snap (a crease closing) there is no nearby root: descend to the next stable state
+            from .relax import descend
 
-            log.info("Newton failed at T=%s mu=%s (%s): pseudo-transient continuation", np.mean(T), np.mean(mu),
-                     res.message)
+            log.info("Newton failed at T=%s mu=%s (%s): energy descent", np.mean(T), np.mean(mu), res.message)
             with np.errstate(invalid="ignore", divide="ignore"):
-                res2 = pseudo_transient(lambda v: self.residual(v, mu, T), tangent, self.solve_linear, u, self.free,
-                                        looseness * self.rtol * self.force_scale, looseness * self.du_tol)
+                res2 = descend(lambda v: self.energy(v, mu, T), lambda v: self.residual(v, mu, T), tangent,
+                               self.solve_linear, u, self.free, looseness * self.rtol * self.force_scale,
+                               looseness * self.du_tol, max_step=0.25 * self.contact.min_segment)
             res2.iterations += res.iterations
             res2.factorizations += res.factorizations
             res2.linear_solves += res.linear_solves

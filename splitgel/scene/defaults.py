@@ -161,10 +161,10 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                       "frictionless node-to-segment penalty self-contact (splitgel.mechanics.contact); [] = off"),
         "penalty": (100.0, "contact pressure (kT/nu) per mesh length of penetration; the largest penetration "
                            "is in summary.json (contact.max_penetration): keep it well below the surface cells"),
-        "depth": (0.0, "largest penetration (mesh lengths) still taken as contact; 0 = the longest surface "
-                       "segment"),
-        "relax": (True, "a load step whose Newton solve fails is retried by pseudo-transient continuation "
-                        "(a damped gradient flow to the next stable state: the snap of a crease)"),
+        "depth": (0.0, "largest penetration (mesh lengths) still taken as contact; 0 = twice the longest "
+                       "surface segment"),
+        "relax": (True, "a load step whose Newton solve fails is retried by a damped Newton descent of the "
+                        "energy (to the next stable state: the snap of a crease; splitgel.mechanics.relax)"),
     },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),

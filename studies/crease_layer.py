@@ -1,0 +1,161 @@
+"""Issue 13 item 1: creasing of a bonded gel layer swollen by raising the bath mu.
+
+Maths.  The flat layer bonded in the dry state (lateral stretch lam0 = 1.0001) is the
+laterally constrained state of docs/model.md section 5: at bath mu its thickness swelling
+ratio h/H = l3 solves
+
+    mu = Nv / J (l3^2 - 1) + m1(J, T),    J = lam0^2 l3            (T = 297 K, Nv = 0.01).
+
+It is homogeneous up to a surface instability.  Hong, Zhao & Suo (2009) put the crease of
+an incompressible neo-Hookean layer at h/H ~ 2.4 and Biot's wrinkle at ~3.4; the drained
+gel is compressible, so both are measured here instead.  A crease is a fold of the free
+surface in self-contact (splitgel.mechanics.contact): its **onset** is the first load point
+with a contact pressure on a segment; with a seeded surface dimple (imperfection.kind =
+"surface", amplitude a) the surface snaps shut at a limit point of the smooth path, which
+the static sweep passes by pseudo-transient continuation (contact.relax).
+
+Scene: studies/crease_layer.toml.  Run: ``python studies/crease_layer.py [--small] [--out DIR]``
+writes the run folder (``splitgel run`` files) plus ``crease.csv`` (one row per load point:
+h/H, contact pairs, creases, depth, spacing) and ``figures/crease_layer.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+SCENE = HERE / "crease_layer.toml"
+LAM0 = 1.0001
+#: the small (test) version: a coarse strip and the load points near the onset only
+SMALL = ["mesh.cells=[32, 8]", "output.xdmf=false", "output.figures=false",
+         "load.mu=[-0.091888, -0.076612, -0.067459, -0.061514, -0.057499, -0.053495, -0.051509, -0.049537, "
+         "-0.047583, -0.045647]"]
+
+log = logging.getLogger("crease_layer")
+
+
+def layer_mu(ratio, T=297.0, Nv=0.01, lam0=LAM0):
+    """Bath mu of the flat bonded layer at thickness swelling ratio ``ratio`` (the maths above)."""
+    from splitgel.material import law
+    from splitgel.material.params import Gel
+
+    J = lam0**2 * ratio
+    return float(Nv / J * (ratio**2 - 1) + law.m1(J, T, Gel(Nv=Nv)))
+
+
+def measure(mech, u, width):
+    """Contact and crease numbers of one converged state."""
+    from splitgel.analysis.creases import find_creases, spacing
+
+    slaves, p = mech.contact.pressures(u)
+    cr = find_creases(mech.contact, u)
+    return {"contact_pairs": int(len(slaves)), "max_pressure": float(p.max()) if len(p) else 0.0,
+            "max_penetration": float(mech.contact.last["max_penetration"]), "creases": len(cr),
+            "crease_x": ";".join(f"{c['x']:.4f}" for c in cr), "depth_max": max((c["depth"] for c in cr), default=0.0),
+            "spacing": spacing([c["X"] for c in cr], 0.0, width) if cr else None}
+
+
+def crease_path(overrides=(), out=None):
+    """Run the scene (a run folder at ``out``, or nothing written) and measure every load point.
+
+    Returns
+    -------
+    dict
+        ``rows`` (one per converged load point), ``onset`` (the first row in contact, or
+        None), ``before`` (the row before it), ``status``/``message`` of the path,
+        ``wall_time_s``, ``dofs``.
+    """
+    from splitgel.mechanics import ContinuationStopped
+    from splitgel.run.progress import Progress
+    from splitgel.run.static import build_static, iter_static, static_points
+    from splitgel.scene.loader import load_scene
+
+    scene = load_scene(SCENE, list(overrides))
+    width = scene["mesh"]["size"][0]
+    t0 = time.perf_counter()
+    rows, status, message, dofs = [], "ok", "done", None
+    if out is None:
+        points = static_points(scene)
+    else:
+        points = iter_static(scene, Path(out), Progress(enabled=False))
+    try:
+        for pt in points:
+            mech = pt["mech"]
+            dofs = mech.ndofs
+            ratio = pt["row"]["volume_ratio"] * LAM0  # the mesh is the 1.0001-stretched dry state
+            row = {"mu": pt["mu"], "h_over_H": ratio, "h_over_H_flat": None,
+                   "newton": pt["result"].iterations, **measure(mech, pt["u"], width)}
+            rows.append(row)
+            log.info("mu %.6f h/H %.4f newton %d: %d pairs, %d creases, depth %.4f", row["mu"], ratio,
+                     row["newton"], row["contact_pairs"], row["creases"], row["depth_max"])
+    except ContinuationStopped as stop:
+        status, message = "failed", str(stop)
+    onset = next((i for i, r in enumerate(rows) if r["contact_pairs"] > 0), None)
+    return {"rows": rows, "onset": rows[onset] if onset is not None else None,
+            "before": rows[onset - 1] if onset else None, "status": status, "message": message,
+            "wall_time_s": time.perf_counter() - t0, "dofs": dofs, "scene": scene}
+
+
+def write_csv(rows, path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def figure(result, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = result["rows"]
+    r = np.array([x["h_over_H"] for x in rows])
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+    ax[0].plot(r, [x["depth_max"] for x in rows], "o-", ms=3)
+    ax[0].set_xlabel("thickness swelling ratio h/H")
+    ax[0].set_ylabel("crease depth (mesh units)")
+    ax[0].axvline(2.4, color="0.6", ls=":", label="HZS 2009 crease (incompressible)")
+    ax[0].axvline(3.4, color="0.6", ls="--", label="Biot wrinkle (incompressible)")
+    ax[0].legend(fontsize=7)
+    ax[1].semilogy(r, [max(x["max_pressure"], 1e-8) for x in rows], "o-", ms=3)
+    ax[1].set_xlabel("thickness swelling ratio h/H")
+    ax[1].set_ylabel("largest contact pressure (kT/nu)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="runs/crease_layer")
+    ap.add_argument("--small", action="store_true", help="the coarse test version")
+    ap.add_argument("--set", action="append", default=[], help="scene overrides KEY=VALUE")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    res = crease_path((SMALL if args.small else []) + args.set, out=args.out)
+    out = Path(args.out)
+    write_csv(res["rows"], out / "crease.csv")
+    figure(res, out / "figures" / "crease_layer.png")
+    on, before = res["onset"], res["before"]
+    if on is None:
+        log.info("no contact up to h/H = %.4f (%s)", res["rows"][-1]["h_over_H"], res["message"])
+    else:
+        log.info("onset: contact between h/H = %.4f and %.4f; %d dofs, %.1f s", before["h_over_H"] if before else 0.0,
+                 on["h_over_H"], res["dofs"], res["wall_time_s"])
+    # the check: the layer is the analytic flat layer until the surface folds
+    first = res["rows"][0]
+    flat = first["h_over_H"]
+    assert first["creases"] == 0 and abs(flat - 1.5) < 5e-3, flat
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,78 @@
+"""Creasing of a bonded gel layer swollen by the bath mu: onset against imperfection and mesh.
+
+The scene is studies/crease_layer.toml (Nv = 0.01 at 297 K, bonded dry, plane strain,
+a strip 4 dry thicknesses wide with symmetry sides, Q2, frictionless self-contact of the
+top, a cosine dimple of amplitude a seeded in the middle).  Independent reference
+numbers:
+
+* before the surface folds the layer is the analytic flat bonded layer
+  (docs/model.md section 5, solved in ``studies/crease_layer.layer_mu``): the first
+  load point's thickness ratio must be the one its mu was computed for;
+* the crease onset (first contact pressure on a segment) of an incompressible
+  neo-Hookean layer is h/H ~ 2.4 (Hong, Zhao & Suo 2009) and Biot's wrinkle 3.4: the
+  drained gel is compressible, so these bracket, not fix, the measured onset.
+
+Rows: one per (mesh, amplitude) with the bracket of the onset (the last load point
+without contact and the first with), the crease depth at the end, and the run time.
+The onset is extrapolated linearly in the amplitude to a = 0 from the two smallest
+amplitudes.  Acceptance: the flat-layer check to 0.2 %, and every run creases with an
+onset inside 2.0 < h/H < 3.6.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from splitgel.report import Report
+
+NAME = "creasing"
+DESCRIPTION = "bonded layer swollen by mu: crease onset (self-contact) vs imperfection amplitude and mesh, Q2"
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: (cells, amplitude) of the full case; quick: the coarse test strip only
+FULL = [([64, 16], 0.004), ([64, 16], 0.002), ([64, 16], 0.001), ([128, 24], 0.002)]
+QUICK = [([32, 8], 0.002)]
+
+
+def _study():
+    sys.path.insert(0, str(ROOT / "studies"))
+    import crease_layer
+
+    return crease_layer
+
+
+def run(out: Path, quick: bool = False) -> Report:
+    cl = _study()
+    rows, ok = [], True
+    for cells, a in (QUICK if quick else FULL):
+        sets = [f"mesh.cells={cells}", f"imperfection.amplitude={a}", "output.xdmf=false", "output.figures=false"]
+        if quick:
+            sets = cl.SMALL + sets[1:]
+        res = cl.crease_path(sets)
+        on, before = res["onset"], res["before"]
+        flat = res["rows"][0]["h_over_H"]
+        target = 1.5 if not quick else 1.5
+        flat_err = abs(flat / target - 1.0)
+        last = res["rows"][-1]
+        row = {"series": f"{cells[0]}x{cells[1]} Q2", "cells": f"{cells[0]}x{cells[1]}", "amplitude": a,
+               "dofs": res["dofs"], "flat_check_error": flat_err,
+               "onset_below": before["h_over_H"] if before else float("nan"),
+               "onset_at": on["h_over_H"] if on else float("nan"),
+               "end_ratio": last["h_over_H"], "end_depth": last["depth_max"], "end_creases": last["creases"],
+               "status": res["status"], "wall_time_s": res["wall_time_s"]}
+        rows.append(row)
+        ok = ok and flat_err < 2e-3 and on is not None and 2.0 < on["h_over_H"] < 3.6
+    ext = ""
+    same = [r for r in rows if r["cells"] == "64x16"]
+    if len(same) >= 2:
+        s = sorted(same, key=lambda r: r["amplitude"])[:2]
+        (a1, o1), (a2, o2) = (s[0]["amplitude"], s[0]["onset_at"]), (s[1]["amplitude"], s[1]["onset_at"])
+        o0 = o1 - a1 * (o2 - o1) / (a2 - a1)
+        ext = f" Onset extrapolated linearly to a = 0 from a = {a1:g}, {a2:g}: h/H = {o0:.3f}."
+    summary = ("Crease onset (first contact pressure on a segment) of the bonded layer: " +
+               "; ".join(f"{r['cells']} a = {r['amplitude']:g}: between {r['onset_below']:.3f} and {r['onset_at']:.3f} "
+                         f"({r['wall_time_s']:.0f} s, {r['dofs']} dofs)" for r in rows) + "." + ext +
+               " Hong, Zhao & Suo 2009 (incompressible): crease 2.4, wrinkle 3.4.")
+    return Report(NAME, rows, summary, bool(ok))
