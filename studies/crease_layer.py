@@ -73,7 +73,7 @@ def crease_path(overrides=(), out=None):
     """
     from splitgel.mechanics import ContinuationStopped
     from splitgel.run.progress import Progress
-    from splitgel.run.static import build_static, iter_static, static_points
+    from splitgel.run.static import iter_static, static_points
     from splitgel.scene.loader import load_scene
 
     scene = load_scene(SCENE, list(overrides))

@@ -96,7 +96,8 @@ def step_path(overrides=(), out=None):
                    "exx_min_y": float(mech._centroids[1, np.argmin(s["exx"])]),
                    "exx_max": float(s["exx"].max()), "top_min": float(xs[1].min()), "top_max": float(xs[1].max()),
                    "h_left_ratio": float(h_left), "flat_ratio": flat_ratio(pt["T"]), "creases": len(cr),
-                   "crease_x": cr[0]["x"] if cr else None, "crease_from_edge": cr[0]["x"] - STEP_EDGE[0] if cr else None,
+                   "crease_x": cr[0]["x"] if cr else None,
+                   "crease_from_edge": cr[0]["x"] - STEP_EDGE[0] if cr else None,
                    "crease_depth": cr[0]["depth"] if cr else 0.0,
                    "max_pressure": max((c["pressure"] for c in cr), default=0.0)}
             rows.append(row)

@@ -13,7 +13,8 @@ import skfem
 from splitgel.errors import InputError
 from splitgel.material.params import Gel
 from splitgel.mechanics import GelMechanics
-from splitgel.mechanics.contact import SelfContact, gap_derivatives, penalty_terms
+from splitgel.mechanics.contact import (SelfContact, end_weight, gap_derivatives, penalty_terms,
+                                        smooth_penalty_terms, xi_derivatives)
 from splitgel.mesh import layer
 
 RNG = np.random.default_rng(3)
@@ -75,6 +76,52 @@ def test_pair_stiffness_is_the_derivative_of_the_pair_force():
         assert np.allclose((fp - fm) / (2 * h), K[:, :, j], atol=1e-6)
 
 
+def test_projection_derivatives_match_finite_differences():
+    x = RNG.normal(size=(5, 6))
+    xi, dxi, d2xi = xi_derivatives(x[:, 0:2], x[:, 2:4], x[:, 4:6])
+    h = 1e-6
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = h
+        p = xi_derivatives((x + e)[:, 0:2], (x + e)[:, 2:4], (x + e)[:, 4:6])
+        m = xi_derivatives((x - e)[:, 0:2], (x - e)[:, 2:4], (x - e)[:, 4:6])
+        assert np.allclose((p[0] - m[0]) / (2 * h), dxi[:, j], atol=1e-7)
+        assert np.allclose((p[1] - m[1]) / (2 * h), d2xi[:, :, j], atol=1e-6)
+
+
+def test_end_weights_share_a_slave_between_neighbouring_segments():
+    # a straight surface: segment A ends where B starts; a slave near the node is shared
+    xi_a = np.linspace(0.96, 1.04, 9)
+    phi_a, _ = end_weight(xi_a, 0.05)
+    phi_b, _ = end_weight(xi_a - 1.0, 0.05)
+    assert np.allclose(phi_a + phi_b, 1.0)
+
+
+def test_smooth_pair_stiffness_in_the_end_ramps_is_the_derivative_of_the_force():
+    n = 6
+    xa = RNG.normal(size=(n, 2))
+    xb = xa + np.array([1.0, 0.1])
+    # slaves inside the end ramps of their segments (xi near 0 and 1), penetrating
+    xi = np.array([-0.03, -0.01, 0.02, 0.98, 1.01, 1.04])
+    xs = xa + xi[:, None] * (xb - xa) + np.array([0.01, -0.04])
+    s, w = np.ones(n), np.full(n, 0.4)
+    x = np.concatenate([xs, xa, xb], axis=1)
+
+    def terms(y):
+        return smooth_penalty_terms(y[:, 0:2], y[:, 2:4], y[:, 4:6], s, w, 10.0, 0.05)
+
+    E, f, K, g, phi = terms(x)
+    assert np.all(g < 0) and np.all((phi > 0) & (phi < 1))
+    h = 1e-7
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = h
+        Ep, fp = terms(x + e)[:2]
+        Em, fm = terms(x - e)[:2]
+        assert np.allclose((Ep - Em) / (2 * h), f[:, j], atol=1e-8)
+        assert np.allclose((fp - fm) / (2 * h), K[:, :, j], atol=1e-6)
+
+
 def _two_blocks():
     """Two Q2 unit squares, the upper one (x from 0.2) pressed 0.02 into the lower one's top."""
     p = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0.2, 1.01], [1.2, 1.01], [1.2, 2.01], [0.2, 2.01]], float).T
@@ -82,7 +129,7 @@ def _two_blocks():
     mesh = skfem.MeshQuad(p, t).with_boundaries({"surface": lambda x: np.ones(x.shape[1], bool),
                                                  "base": lambda x: x[1] < 1e-9})
     mech = GelMechanics(mesh, Gel(Nv=0.01), F0=2.0, kind="plane_strain", order=2, bcs={"base": "fixed"},
-                        contact={"faces": ["surface"], "penalty": 20.0})
+                        contact={"faces": ["surface"], "penalty": 20.0, "depth": 0.1})
     X = mech.contact.X
     u = 1e-3 * RNG.normal(size=mech.ndofs)  # generic: no pair sits exactly on a segment end
     u.reshape(-1, 2)[X[1] > 1.005, 1] -= 0.03

@@ -9,7 +9,7 @@ mid-vertex), and every surface node is a **slave** that may not enter the body
 through a segment that does not contain it.  For a slave ``x_s`` and a segment
 ``(x_a, x_b)`` with ``d = x_b - x_a``, ``r = x_s - x_a``, ``L = |d|``:
 
-    xi = r . d / L^2           (projection, the pair counts for 0 <= xi <= 1)
+    xi = r . d / L^2           (projection, the pair counts for -0.05 <= xi <= 1.05)
     g  = s (Q d) . r / L       (signed gap, Q the +90 degree rotation, s = +-1 so
                                 that g > 0 outside the body)
 
@@ -42,6 +42,10 @@ log = logging.getLogger(__name__)
 
 #: +90 degree rotation: Q d is the left normal of d
 _Q = np.array([[0.0, -1.0], [1.0, 0.0]])
+#: chain rule to x = (x_s, x_a, x_b) from (r, d): r = x_s - x_a, d = x_b - x_a
+_B = np.zeros((4, 6))
+_B[0:2, 0:2], _B[0:2, 2:4] = np.eye(2), -np.eye(2)
+_B[2:4, 2:4], _B[2:4, 4:6] = -np.eye(2), np.eye(2)
 
 
 def project(xs, xa, xb):
@@ -92,16 +96,71 @@ def gap_derivatives(xs, xa, xb, sign):
     H_rd = s[:, None, None] * (_Q[None] / L[:, None, None] - np.einsum("ij,nj,nk->nik", _Q, d, d) / L3)
     H_dd = s[:, None, None] * ((np.einsum("ni,nj->nij", Qr, d) + np.einsum("ni,nj->nij", d, Qr)) / L3
                                - c[:, None, None] * np.eye(2)[None] / L3 + 3.0 * c[:, None, None] * ddT / L5)
-    # chain rule to x = (x_s, x_a, x_b): r = x_s - x_a, d = x_b - x_a
-    B = np.zeros((4, 6))
-    B[0:2, 0:2], B[0:2, 2:4] = np.eye(2), -np.eye(2)
-    B[2:4, 2:4], B[2:4, 4:6] = -np.eye(2), np.eye(2)
+    B = _B
     grd = np.concatenate([g_r, g_d], axis=1)  # (n, 4)
     H = np.zeros((len(g), 4, 4))
     H[:, 0:2, 2:4] = H_rd
     H[:, 2:4, 0:2] = H_rd.transpose(0, 2, 1)
     H[:, 2:4, 2:4] = H_dd
     return g, grd @ B, np.einsum("ai,nab,bj->nij", B, H, B)
+
+
+def xi_derivatives(xs, xa, xb):
+    """Projection ``xi = r.d / L^2``, its gradient (n, 6) and Hessian (n, 6, 6) in ``(x_s, x_a, x_b)``."""
+    d, r = xb - xa, xs - xa
+    L2 = np.einsum("ni,ni->n", d, d)
+    rd = np.einsum("ni,ni->n", r, d)
+    xi = rd / L2
+    L2a, L4 = L2[:, None], L2[:, None, None] ** 2
+    x_r = d / L2a
+    x_d = r / L2a - 2.0 * rd[:, None] * d / L2a**2
+    I2 = np.eye(2)[None]
+    ddT = np.einsum("ni,nj->nij", d, d)
+    H_rd = I2 / L2[:, None, None] - 2.0 * ddT / L4
+    H_dd = (-2.0 * (np.einsum("ni,nj->nij", r, d) + np.einsum("ni,nj->nij", d, r)) / L4
+            - 2.0 * rd[:, None, None] * I2 / L4 + 8.0 * rd[:, None, None] * ddT / (L4 * L2[:, None, None]))
+    H = np.zeros((len(xi), 4, 4))
+    H[:, 0:2, 2:4] = H_rd
+    H[:, 2:4, 0:2] = H_rd.transpose(0, 2, 1)
+    H[:, 2:4, 2:4] = H_dd
+    return xi, np.concatenate([x_r, x_d], axis=1) @ _B, np.einsum("ai,nab,bj->nij", _B, H, _B)
+
+
+def end_weight(xi, tol):
+    """Partition-of-unity weight of a segment at projection ``xi``, and its derivative.
+
+    1 inside ``[tol, 1 - tol]``, falling linearly to 0 over ``[-tol, tol]`` and
+    ``[1 - tol, 1 + tol]``: at the node between two segments of a straight surface the
+    weights of the two add up to 1, so a slave slides from one to the next without a
+    jump of the energy (a minimum-gap choice of one segment would jump).
+    """
+    lo = np.clip((xi + tol) / (2 * tol), 0.0, 1.0)
+    hi = np.clip((1.0 + tol - xi) / (2 * tol), 0.0, 1.0)
+    phi = np.minimum(lo, hi)
+    dphi = np.where(lo < hi, np.where((lo > 0) & (lo < 1), 1.0 / (2 * tol), 0.0),
+                    np.where((hi > 0) & (hi < 1), -1.0 / (2 * tol), 0.0))
+    return phi, dphi
+
+
+def smooth_penalty_terms(xs, xa, xb, sign, weight, eps, tol):
+    """Energy, force and stiffness of slave-segment candidates with end weights.
+
+    ``E = phi(xi) w eps g_-^2 / 2`` (``g_- = min(g, 0)``, ``phi`` of :func:`end_weight`);
+    force ``dE/dx`` and stiffness ``d2E/dx2`` with the derivatives of both ``g`` and ``xi``.
+    """
+    g, dg, d2g = gap_derivatives(xs, xa, xb, sign)
+    xi, dxi, d2xi = xi_derivatives(xs, xa, xb)
+    phi, dphi = end_weight(xi, tol)
+    gm = np.minimum(g, 0.0)
+    k = np.asarray(weight, float) * float(eps)
+    on = (g < 0.0).astype(float)
+    E = 0.5 * k * phi * gm**2
+    f = (k * phi * gm)[:, None] * dg + (0.5 * k * dphi * gm**2)[:, None] * dxi
+    outer = np.einsum("ni,nj->nij", dg, dxi)
+    K = ((k * phi * on)[:, None, None] * np.einsum("ni,nj->nij", dg, dg) + (k * phi * gm)[:, None, None] * d2g
+         + (k * dphi * gm)[:, None, None] * (outer + outer.transpose(0, 2, 1))
+         + (0.5 * k * dphi * gm**2)[:, None, None] * d2xi)
+    return E, f, K, g, phi
 
 
 def penalty_terms(xs, xa, xb, sign, weight, eps):
@@ -154,6 +213,9 @@ class SelfContact:
         self.eps = float(penalty)
         self.relax = bool(relax)
         self.facing = 0.5  # -cos of the smallest angle between facing normals (120 degrees)
+        # the end weights' overlap: a slave facing a node of the other flank (a node-to-node
+        # fold, e.g. of a symmetric mesh) is shared by the two segments at that node
+        self.xi_tol = 0.05
         facets = np.unique(np.concatenate([np.asarray(known[f]) for f in faces]))
         vdofs = basis.nodal_dofs[0]
         fdofs = basis.facet_dofs[0] if basis.facet_dofs.size else None
@@ -201,9 +263,9 @@ class SelfContact:
         """Active pairs at the state ``u``: ``(slave, segment)`` index arrays.
 
         For each surface node: among the segments that do not contain it, onto which it
-        projects inside (0 <= xi <= 1) and below which it lies by less than ``depth``,
-        the one with the smallest penetration; slave and segment must face each other
-        (their outward normals more than 120 degrees apart).
+        projects inside (-0.05 < xi < 1.05) and below which it lies by less than ``depth``,
+        all of them (their end weights share a slave between neighbouring segments); slave
+        and segment must face each other (outward normals more than 120 degrees apart).
         """
         x = self.positions(u)
         xs = x[:, self.nodes].T[:, None, :]
@@ -220,13 +282,9 @@ class SelfContact:
         ns = acc[:, self.nodes]
         ns = ns / np.maximum(np.linalg.norm(ns, axis=0), 1e-300)
         facing = (ns.T @ nm) < -self.facing
-        ok = (xi >= 0.0) & (xi <= 1.0) & (g < 0.0) & (-g < self.depth) & ~own & facing
-        if not ok.any():
-            return np.zeros(0, int), np.zeros(0, int)
-        gm = np.where(ok, -g, np.inf)
-        best = np.argmin(gm, axis=1)
-        hit = np.isfinite(gm[np.arange(len(self.nodes)), best])
-        return self.nodes[hit], best[hit]
+        ok = (xi > -self.xi_tol) & (xi < 1.0 + self.xi_tol) & (g < 0.0) & (-g < self.depth) & ~own & facing
+        i, k = np.nonzero(ok)
+        return self.nodes[i], k
 
     def _terms(self, u):
         slave, seg = self.pairs(u)
@@ -235,12 +293,13 @@ class SelfContact:
             return None
         x = self.positions(u)
         a, b = self.segments[seg, 0], self.segments[seg, 1]
-        E, f, K, g = penalty_terms(x[:, slave].T, x[:, a].T, x[:, b].T, self.sign[seg], self.weight[slave], self.eps)
+        E, f, K, g, phi = smooth_penalty_terms(x[:, slave].T, x[:, a].T, x[:, b].T, self.sign[seg],
+                                               self.weight[slave], self.eps, self.xi_tol)
         nodes = np.stack([slave, a, b], axis=1)  # (n, 3)
         dofs = (2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
         self.last = {"pairs": int(slave.size), "max_pressure": float(self.eps * max(0.0, -g.min())),
                      "max_penetration": float(max(0.0, -g.min()))}
-        return E, f, K, dofs, slave, g
+        return E, f, K, dofs, slave, g, phi
 
     def energy(self, u):
         """Penalty energy at ``u``."""
@@ -271,4 +330,9 @@ class SelfContact:
         t = self._terms(u)
         if t is None:
             return np.zeros(0, int), np.zeros(0)
-        return t[4], self.eps * np.maximum(0.0, -t[5])
+        # per slave: the pressure of its segments, shared by their end weights
+        p = np.zeros(self.X.shape[1])
+        np.add.at(p, t[4], t[6] * self.eps * np.maximum(0.0, -t[5]))
+        nodes = np.unique(t[4])
+        nodes = nodes[p[nodes] > 0]
+        return nodes, p[nodes]
