@@ -49,6 +49,13 @@ def layer_mu(ratio, T=297.0, Nv=0.01, lam0=LAM0):
     return float(Nv / J * (ratio**2 - 1) + law.m1(J, T, Gel(Nv=Nv)))
 
 
+def flat_ratio(mu, T=297.0, Nv=0.01, lam0=LAM0):
+    """Thickness ratio of the flat bonded layer at bath ``mu`` (inverse of :func:`layer_mu`)."""
+    from scipy.optimize import brentq
+
+    return float(brentq(lambda r: layer_mu(r, T, Nv, lam0) - mu, 1.0 + 1e-6, 50.0, xtol=1e-12))
+
+
 def measure(mech, u, width):
     """Contact and crease numbers of one converged state."""
     from splitgel.analysis.creases import find_creases, spacing
@@ -89,7 +96,7 @@ def crease_path(overrides=(), out=None):
             mech = pt["mech"]
             dofs = mech.ndofs
             ratio = pt["row"]["volume_ratio"] * LAM0  # the mesh is the 1.0001-stretched dry state
-            row = {"mu": pt["mu"], "h_over_H": ratio, "h_over_H_flat": None,
+            row = {"mu": pt["mu"], "h_over_H": ratio, "h_over_H_flat": flat_ratio(pt["mu"]),
                    "newton": pt["result"].iterations, **measure(mech, pt["u"], width)}
             rows.append(row)
             log.info("mu %.6f h/H %.4f newton %d: %d pairs, %d creases, depth %.4f", row["mu"], ratio,

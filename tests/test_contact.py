@@ -13,8 +13,14 @@ import skfem
 from splitgel.errors import InputError
 from splitgel.material.params import Gel
 from splitgel.mechanics import GelMechanics
-from splitgel.mechanics.contact import (SelfContact, end_weight, gap_derivatives, penalty_terms,
-                                        smooth_penalty_terms, xi_derivatives)
+from splitgel.mechanics.contact import (
+    SelfContact,
+    end_weight,
+    gap_derivatives,
+    penalty_terms,
+    smooth_penalty_terms,
+    xi_derivatives,
+)
 from splitgel.mesh import layer
 
 RNG = np.random.default_rng(3)

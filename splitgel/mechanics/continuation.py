@@ -125,7 +125,8 @@ def sweep(mech, targets, param="T", mu=0.0, T=None, start=None, u0=None, dT0=0.5
                 if r.converged:
                     Jn = _cell_J(mech, r.u)
                     jump = float(np.max(np.abs(Jn / J - 1.0)))
-                    if jump <= max_dJ:
+                    # a snap through a limit point, found on purpose (contact.relax), is not a branch jump
+                    if jump <= max_dJ or getattr(r, "snapped", False):
                         break
                     why = f"J jumped by {jump:.0%} (another branch)"
                 else:

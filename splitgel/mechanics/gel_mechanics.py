@@ -441,6 +441,7 @@ class GelMechanics:
             res2.time_solve += res.time_solve
             if not res2.converged:
                 res2.message = f"{res.message}; then {res2.message}"
+            res2.snapped = res2.converged  # the continuation accepts the jump of a snap
             res = res2
         self._count(res, stats, before)
         log.debug("solve at T=%s mu=%s: %s", np.mean(T), np.mean(mu), res.message)
