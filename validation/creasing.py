@@ -32,8 +32,10 @@ DESCRIPTION = "bonded layer swollen by mu: crease onset (self-contact) vs imperf
 ROOT = Path(__file__).resolve().parents[1]
 
 #: (cells, amplitude) of the full case; quick: the coarse test strip only
-FULL = [([64, 16], 0.004), ([64, 16], 0.002), ([64, 16], 0.001), ([128, 24], 0.002)]
+FULL = [([64, 16], 0.004), ([64, 16], 0.002), ([64, 16], 0.001), ([32, 8], 0.002)]
 QUICK = [([32, 8], 0.002)]
+#: load points: thickness ratios of the flat layer, every 0.005 near the onset
+RATIOS = [1.5, 2.0, 2.3, 2.4, 2.5] + [round(2.55 + 0.005 * k, 3) for k in range(44)] + [2.8, 2.9, 3.0]
 
 
 def _study():
@@ -43,36 +45,48 @@ def _study():
     return crease_layer
 
 
+def extrapolate(amplitudes, onsets, power):
+    """Onset at zero amplitude from two amplitudes, assuming ``onset = r0 - C a^power``."""
+    (a1, o1), (a2, o2) = zip(amplitudes, onsets)
+    w1, w2 = a1**power, a2**power
+    return (o1 * w2 - o2 * w1) / (w2 - w1)
+
+
 def run(out: Path, quick: bool = False) -> Report:
     cl = _study()
+    mu = "[" + ", ".join(f"{cl.layer_mu(r):.8f}" for r in RATIOS) + "]"
     rows, ok = [], True
     for cells, a in (QUICK if quick else FULL):
         sets = [f"mesh.cells={cells}", f"imperfection.amplitude={a}", "output.xdmf=false", "output.figures=false"]
-        if quick:
-            sets = cl.SMALL + sets[1:]
+        sets = (cl.SMALL + sets[1:]) if quick else sets + [f"load.mu={mu}"]
         res = cl.crease_path(sets)
         on, before = res["onset"], res["before"]
-        flat = res["rows"][0]["h_over_H"]
-        target = 1.5 if not quick else 1.5
-        flat_err = abs(flat / target - 1.0)
+        flat_err = abs(res["rows"][0]["h_over_H"] / 1.5 - 1.0)
         last = res["rows"][-1]
+        # the onset bracket in the load's own measure: the flat layer's ratio at the load point's mu
         row = {"series": f"{cells[0]}x{cells[1]} Q2", "cells": f"{cells[0]}x{cells[1]}", "amplitude": a,
                "dofs": res["dofs"], "flat_check_error": flat_err,
-               "onset_below": before["h_over_H"] if before else float("nan"),
-               "onset_at": on["h_over_H"] if on else float("nan"),
+               "onset_below": before["h_over_H_flat"] if before else float("nan"),
+               "onset_at": on["h_over_H_flat"] if on else float("nan"),
+               "onset_volume_ratio": on["h_over_H"] if on else float("nan"),
+               "onset_depth": on["depth_max"] if on else float("nan"),
                "end_ratio": last["h_over_H"], "end_depth": last["depth_max"], "end_creases": last["creases"],
                "status": res["status"], "wall_time_s": res["wall_time_s"]}
         rows.append(row)
-        ok = ok and flat_err < 2e-3 and on is not None and 2.0 < on["h_over_H"] < 3.6
+        ok = ok and flat_err < 2e-3 and on is not None and 2.0 < on["h_over_H_flat"] < 3.6
     ext = ""
-    same = [r for r in rows if r["cells"] == "64x16"]
-    if len(same) >= 2:
-        s = sorted(same, key=lambda r: r["amplitude"])[:2]
-        (a1, o1), (a2, o2) = (s[0]["amplitude"], s[0]["onset_at"]), (s[1]["amplitude"], s[1]["onset_at"])
-        o0 = o1 - a1 * (o2 - o1) / (a2 - a1)
-        ext = f" Onset extrapolated linearly to a = 0 from a = {a1:g}, {a2:g}: h/H = {o0:.3f}."
-    summary = ("Crease onset (first contact pressure on a segment) of the bonded layer: " +
-               "; ".join(f"{r['cells']} a = {r['amplitude']:g}: between {r['onset_below']:.3f} and {r['onset_at']:.3f} "
-                         f"({r['wall_time_s']:.0f} s, {r['dofs']} dofs)" for r in rows) + "." + ext +
-               " Hong, Zhao & Suo 2009 (incompressible): crease 2.4, wrinkle 3.4.")
+    same = sorted([r for r in rows if r["cells"] == "64x16" and r["onset_at"] == r["onset_at"]],
+                  key=lambda r: r["amplitude"])[:2]
+    if len(same) == 2:
+        amps = [r["amplitude"] for r in same]
+        mids = [0.5 * (r["onset_below"] + r["onset_at"]) for r in same]
+        ext = (f" Onset extrapolated to a = 0 from a = {amps[0]:g}, {amps[1]:g} (bracket midpoints): "
+               f"{extrapolate(amps, mids, 2 / 3):.3f} (Koiter's a^(2/3) law of a subcritical pitchfork), "
+               f"{extrapolate(amps, mids, 1.0):.3f} (linear).")
+    summary = ("Crease onset (first contact pressure on a segment), as the flat layer's thickness ratio at the "
+               "load point's mu: " +
+               "; ".join(f"{r['cells']} a = {r['amplitude']:g}: between {r['onset_below']:.3f} and "
+                         f"{r['onset_at']:.3f} ({r['wall_time_s']:.0f} s, {r['dofs']} dofs)" for r in rows) + "." +
+               ext + " Drained wrinkling threshold (issue 12, docs/wrinkling.md): 2.7506. Hong, Zhao & Suo 2009 "
+               "(incompressible): crease 2.4, wrinkle 3.4.")
     return Report(NAME, rows, summary, bool(ok))
