@@ -139,7 +139,7 @@ def figure(result, path):
         label = {"initial": "initial (303 K)", "before": "before the crease", "end": "end"}[k]
         ax.set_title(f"{label}: T = {s['T']:.2f} K", fontsize=9)
         for c in s["creases"]:
-            ax.plot(c["x"], s["x"][1].max(), "kv", ms=5)
+            ax.plot(c["x"], c["y"] + c["depth"] + 0.3, "kv", ms=5)  # above the fold's mouth
         ax.plot(*STEP_EDGE, "k^", ms=5)
     fig.colorbar(pc, ax=axes[0].tolist(), label="lateral log strain E_xx (from the mesh state)", shrink=0.8)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -61,7 +61,8 @@ def find_creases(contact, u, min_pressure=0.0) -> list[dict]:
     Returns
     -------
     list of dict
-        ``x``, ``X``, ``depth``, ``pressure``, ``nodes`` (contacting node ids).
+        ``x``, ``y`` (the tip's current position), ``X``, ``depth``, ``pressure``, ``nodes``
+        (contacting node ids).
     """
     slaves, p = contact.pressures(u)
     hot = set(slaves[p > min_pressure].tolist())
@@ -87,7 +88,7 @@ def find_creases(contact, u, min_pressure=0.0) -> list[dict]:
         span = chain[g[0]:g[-1] + 1]
         tip = span[np.argmin(x[1, span])]
         contacting = chain[g]
-        out.append({"x": float(x[0, tip]), "X": float(contact.X[0, tip]),
+        out.append({"x": float(x[0, tip]), "y": float(x[1, tip]), "X": float(contact.X[0, tip]),
                     "depth": float(x[1, contacting].max() - x[1, tip]),
                     "pressure": float(max(pres[n] for n in contacting)), "nodes": contacting.tolist()})
     return sorted(out, key=lambda c: c["x"])
