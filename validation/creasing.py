@@ -83,10 +83,14 @@ def run(out: Path, quick: bool = False) -> Report:
         ext = (f" Onset extrapolated to a = 0 from a = {amps[0]:g}, {amps[1]:g} (bracket midpoints): "
                f"{extrapolate(amps, mids, 2 / 3):.3f} (Koiter's a^(2/3) law of a subcritical pitchfork), "
                f"{extrapolate(amps, mids, 1.0):.3f} (linear).")
+    from splitgel.equilibrium.wrinkling import drained_threshold
+    from splitgel.material.params import Gel
+
+    wr = drained_threshold(Gel(Nv=0.01), 297.0, cl.LAM0).thickness_ratio
     summary = ("Crease onset (first contact pressure on a segment), as the flat layer's thickness ratio at the "
                "load point's mu: " +
                "; ".join(f"{r['cells']} a = {r['amplitude']:g}: between {r['onset_below']:.3f} and "
                          f"{r['onset_at']:.3f} ({r['wall_time_s']:.0f} s, {r['dofs']} dofs)" for r in rows) + "." +
-               ext + " Drained wrinkling threshold (issue 12, docs/wrinkling.md): 2.7506. Hong, Zhao & Suo 2009 "
+               ext + f" Drained wrinkling threshold (splitgel.equilibrium.wrinkling.drained_threshold): {wr:.4f}. Hong, Zhao & Suo 2009 "
                "(incompressible): crease 2.4, wrinkle 3.4.")
     return Report(NAME, rows, summary, bool(ok))
