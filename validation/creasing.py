@@ -91,6 +91,6 @@ def run(out: Path, quick: bool = False) -> Report:
                "load point's mu: " +
                "; ".join(f"{r['cells']} a = {r['amplitude']:g}: between {r['onset_below']:.3f} and "
                          f"{r['onset_at']:.3f} ({r['wall_time_s']:.0f} s, {r['dofs']} dofs)" for r in rows) + "." +
-               ext + f" Drained wrinkling threshold (splitgel.equilibrium.wrinkling.drained_threshold): {wr:.4f}. Hong, Zhao & Suo 2009 "
-               "(incompressible): crease 2.4, wrinkle 3.4.")
+               ext + f" Drained wrinkling threshold (splitgel.equilibrium.wrinkling.drained_threshold): {wr:.4f}. "
+               "Hong, Zhao & Suo 2009 (incompressible): crease 2.4, wrinkle 3.4.")
     return Report(NAME, rows, summary, bool(ok))
