@@ -77,3 +77,33 @@ def test_fe_point_values_of_an_exactly_represented_displacement(order):
         assert J == pytest.approx(np.linalg.det(Fp @ np.diag([2.0, 2.0, 2.5])), rel=1e-12)
     u_pts = at.displacement(disp)
     assert u_pts[:, 0] == pytest.approx(0.05 * pts[:, 1] + c * pts[:, 0] ** 2, abs=1e-12)
+
+
+def test_a_probe_where_the_map_is_inverted_has_an_empty_stretch():
+    """J <= 0 at the point (a crease tip under penalty contact can overlap): no complex J^(1/3)."""
+    import json
+
+    import numpy as np
+
+    from splitgel.run.checkpoint import json_clean
+    from splitgel.run.probes import Probes
+    from splitgel.run.static import build_static
+    from splitgel.scene.loader import resolve
+
+    scene = resolve({"scene": {"physics": ["mechanics"], "kind": "plane_strain"},
+                     "mesh": {"shape": "layer", "size": [1.0, 1.0], "cells": [1, 1], "element": "quad"},
+                     "bc": {"bottom": "fixed"}, "initial": {"T": 300.0, "stretch": "free"},
+                     "load": {"T": [300.0]}})
+    built = build_static(scene)
+    mech = built["mech"]
+    probes = Probes({"tip": np.array([1.0, 1.0]), "base": np.array([0.0, 0.0])}, built["mesh"], mech, (),
+                    "plane_strain")
+    u = np.zeros(mech.ndofs)
+    x = mech.sbasis.doflocs
+    top_right = np.flatnonzero((np.abs(x[0] - 1.0) < 1e-12) & (np.abs(x[1] - 1.0) < 1e-12))[0]
+    u[2 * top_right] = -2.5  # the top-right vertex pulled past the opposite corner
+    u[2 * top_right + 1] = -2.5
+    vals = probes.values(u, 0.0, 300.0, with_mu=False, with_T=False)
+    assert vals["tip"]["J"] <= 0 and vals["tip"]["stretch"] is None
+    assert vals["base"]["stretch"] is not None and vals["base"]["J"] > 0
+    json.dumps(json_clean(vals))  # the summary can be written

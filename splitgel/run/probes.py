@@ -13,9 +13,13 @@ stress: sigma_33 included in plane strain and axisymmetry).
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from ..mesh.reconstruct import PointReconstruction
+
+log = logging.getLogger(__name__)
 
 
 class Probes:
@@ -39,6 +43,7 @@ class Probes:
         from ..mechanics.points import PointEvaluator
 
         self.names = list(points)
+        self._warned = set()  # probes whose inverted map was reported
         self.J0 = float(J0)
         if not self.names:
             self.mech_at = self.cells_at = None
@@ -68,7 +73,13 @@ class Probes:
             disp, mises = None, None
         for i, n in enumerate(self.names):
             row = out[n]
-            row["stretch"] = float(J[i]) ** (1.0 / 3.0)
+            # J <= 0 at a point: the map is inverted there (a penalty contact lets a crease tip overlap
+            # by a little); the stretch is then not defined and its cell stays empty
+            row["stretch"] = float(J[i]) ** (1.0 / 3.0) if J[i] > 0 else None
+            if J[i] <= 0 and n not in self._warned:
+                self._warned.add(n)
+                log.warning("probe %s: J = %.3g <= 0 (the element map is inverted there); its stretch is left "
+                            "empty where this holds", n, float(J[i]))
             row["J"] = float(J[i])
             if with_T:
                 row["T"] = float(T_p[i])
