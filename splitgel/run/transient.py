@@ -39,8 +39,9 @@ class TransientStability:
     logged with the time, lambda_min and the region of the critical mode, and listed in
     summary.json under ``stability.losses`` (as for static paths).  ``on_loss``:
     ``"report"`` goes on; ``"stop"`` ends the run after that step (status ok);
-    ``"perturb"`` adds ``perturb_amplitude`` x the critical mode (largest component 1) to
-    the displacement the next step starts from.
+    ``"perturb"`` moves the state ``perturb_amplitude`` x the critical mode (largest
+    component 1), relaxes it to a stable equilibrium at the same fields and starts the next
+    step from there (:meth:`_switch`).
     """
 
     def __init__(self, scene: dict, mech, time_scale_s: float):
@@ -167,8 +168,9 @@ def diagnose(mech, state: CoupledState, start: CoupledState | None = None) -> st
 
 #: lambda_min below this fraction of its value at the start reads as the approach to a limit point
 NEAR_FOLD = 0.02
-#: the failure diagnosis solves an eigenproblem up to this size (shift-invert with a direct factorisation)
-DIAGNOSE_MAX_DOFS = 60000
+#: the failure diagnosis solves two eigenproblems up to this size (shift-invert with a direct
+#: factorisation: some 10-30 s each at 14.7k 3-D Q2 dofs, minutes at 47k)
+DIAGNOSE_MAX_DOFS = 20000
 
 
 class TransientRun:
