@@ -126,7 +126,7 @@ def sweep(mech, targets, param="T", mu=0.0, T=None, start=None, u0=None, dT0=0.5
                     Jn = _cell_J(mech, r.u)
                     jump = float(np.max(np.abs(Jn / J - 1.0)))
                     # a snap through a limit point, found on purpose (contact.relax), is not a branch jump
-                    if jump <= max_dJ or getattr(r, "snapped", False):
+                    if jump <= max_dJ or r.snapped:
                         break
                     why = f"J jumped by {jump:.0%} (another branch)"
                 else:

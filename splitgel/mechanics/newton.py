@@ -50,6 +50,9 @@ class NewtonResult:
     krylov_iterations: int = 0
     message: str = ""
     where: dict = field(default_factory=dict)
+    #: the solution was reached by the energy descent past a snap (a crease closing), far from
+    #: the start on purpose: a continuation accepts that jump
+    snapped: bool = False
 
     @property
     def seconds(self) -> dict:
