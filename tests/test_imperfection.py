@@ -79,9 +79,9 @@ def test_mode_moves_the_vertices_along_the_lowest_drained_eigenmode():
     d = build_mesh(scene).p - built["mesh"].p
     want = np.array([phi[mech.basis.nodal_dofs[k]] for k in range(2)])
     want *= 1e-3 / np.max(np.abs(want))
-    # the eigenvector's sign is arbitrary
-    sign = np.sign(np.sum(d * want))
-    assert np.max(np.abs(d - sign * want)) < 1e-8 and np.max(np.abs(d)) == pytest.approx(1e-3)
+    # the eigenvector's sign is arbitrary: the imperfection fixes it (its largest offset positive)
+    want *= np.sign(want.flat[int(np.argmax(np.abs(want)))])
+    assert np.max(np.abs(d - want)) < 1e-8 and np.max(d) == pytest.approx(1e-3)
 
 
 def test_an_imperfection_that_inverts_cells_is_refused():

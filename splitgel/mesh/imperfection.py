@@ -137,9 +137,12 @@ def mode_offsets(mesh, basis, mode: np.ndarray, amplitude: float, keep=None) -> 
         d[k] = mode[dofs[k]]
     if keep is not None:
         d[keep] = 0.0
-    big = float(np.max(np.abs(d)))
+    k = int(np.argmax(np.abs(d)))
+    big = float(d.flat[k])
     if big == 0.0:
         raise InputError("imperfection.kind = \"mode\": the critical mode does not move the mesh vertices")
+    # an eigenvector's sign is arbitrary (Lanczos starts from a random vector) and +phi, -phi may
+    # lead to different branches: the largest offset is made positive, so that a run repeats
     return d * (amplitude / big)
 
 
