@@ -370,3 +370,20 @@ def test_method1_kill_then_resume_repeats_the_run_exactly(tmp_path):
     assert len(ha["tbar"]) == len(hb["tbar"]) > 6
     for col in ha:
         np.testing.assert_array_equal(hb[col], ha[col], err_msg=col)
+
+
+def test_a_run_checkpointed_before_a_key_existed_resumes_when_that_key_is_at_its_default():
+    """Keys are added with the default that keeps earlier runs' behaviour: missing in the stored
+    scene and at the default in the given one is no difference; anything else still is."""
+    from splitgel.run.checkpoint import scene_differences
+    from splitgel.scene.loader import resolve
+
+    given = resolve({"scene": {"physics": ["mechanics"]}, "load": {"T": [300.0]}})
+    stored = {k: v for k, v in given.items() if k not in ("imperfection", "contact")}
+    stored["stability"] = {k: v for k, v in given["stability"].items() if k != "perturb_amplitude"}
+    assert scene_differences(stored, given) == []
+    changed = resolve({"scene": {"physics": ["mechanics"]}, "load": {"T": [300.0]},
+                       "imperfection": {"kind": "random", "amplitude": 0.01}})
+    diffs = scene_differences(stored, changed)
+    assert any(d.startswith("imperfection.kind") for d in diffs) and any("amplitude" in d for d in diffs)
+    assert scene_differences(given, stored)  # a key the given scene lacks is still a difference

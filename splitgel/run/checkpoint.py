@@ -201,10 +201,20 @@ def flatten(d: dict, prefix: str = "") -> dict:
 
 
 def scene_differences(stored: dict, given: dict) -> list[str]:
-    """Dotted keys whose values differ between two resolved scenes, as ``key (stored A, given B)``."""
+    """Dotted keys whose values differ between two resolved scenes, as ``key (stored A, given B)``.
+
+    A key the stored scene lacks and the given one has at its default is no difference: the
+    stored run was made before the key existed, and a key is added with the default that
+    keeps what runs did before (so a run checkpointed by an older splitgel resumes).
+    """
+    from ..scene.loader import defaults
+
     a, b = flatten(json_safe(stored)), flatten(json_safe(given))
+    base = flatten(json_safe(defaults()))
     diffs = []
     for k in sorted(set(a) | set(b)):
+        if k not in a and k in b and k in base and b[k] == base[k]:
+            continue
         if a.get(k, "<unset>") != b.get(k, "<unset>"):
             diffs.append(f"{k} (stored {a.get(k, '<unset>')!r}, given {b.get(k, '<unset>')!r})")
     return diffs
