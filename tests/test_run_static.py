@@ -37,3 +37,29 @@ def test_static_scene_needs_a_path(tmp_path, capsys):
     code = main(["run", str(ROOT / "studies" / "uniaxial_lam0_2.toml"), "--out", str(tmp_path),
                  "--set", "load.T=[]"])
     assert code == 2 and "load.T" in capsys.readouterr().err
+
+
+def test_solver_snap_follows_the_jump_through_the_swollen_fold_to_the_collapsed_state(tmp_path):
+    """Heating past the swollen fold (305.805 K): parameter stepping stops there; with
+    solver.snap the failed Newton solve is followed by the energy descent to the one stable
+    state left, the collapsed one, and the path ends on the analytic collapsed branch."""
+    from splitgel.equilibrium import free_swelling
+
+    sets = ["load.T=[300.0, 304.0, 305.5, 306.0, 308.0, 310.0]", "output.xdmf=false", "output.figures=false"]
+
+    def run(out, *extra):
+        args = ["run", str(ROOT / "studies" / "free_swelling.toml"), "--out", str(out), "--quiet"]
+        for s in sets + list(extra):
+            args += ["--set", s]
+        return main(args), json.loads((out / "summary.json").read_text())
+
+    code, s = run(tmp_path / "plain")
+    assert code == 1 and "limit point" in s["message"]
+    code, s = run(tmp_path / "snap", "solver.snap=true")
+    assert code == 0 and s["status"] == "ok"
+    h = read_history(tmp_path / "snap" / "history.csv")
+    eq = free_swelling(Gel(Nv=0.01), 0.0)
+    for T, J in zip(h["T"], h["J_mean"]):
+        (state,) = [st for st in eq.states_at(T) if st.stable and (st.J > 4.0) == (T < 305.805)]
+        assert J == pytest.approx(state.J, rel=1e-6)
+    assert h["J_mean"][3] < 1.5 < 4.0 < h["J_mean"][2]  # the jump, between 305.5 and 306 K

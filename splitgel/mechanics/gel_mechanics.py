@@ -86,6 +86,10 @@ class GelMechanics:
         join the residual and tangent.  With ``relax`` a solve whose Newton fails is
         retried by a damped Newton descent of the energy (:mod:`splitgel.mechanics.relax`),
         which follows a snap (a crease closing) to the next stable state.  None: no contact.
+    snap : bool
+        Without contact too: a full-tolerance solve whose Newton fails is retried by that
+        descent, which follows a snap through a fold of the drained equilibrium (a buckled
+        plate jumping to its next shape) instead of failing.
 
     Attributes
     ----------
@@ -104,7 +108,7 @@ class GelMechanics:
 
     def __init__(self, mesh, gel: Gel, F0=1.0, kind="3d", order=1, bcs=None, T_ref=None,
                  solver="superlu", intorder=None, rtol=1e-10, du_tol=1e-8, maxiter=30,
-                 reuse_factorization=False, contact=None):
+                 reuse_factorization=False, contact=None, snap=False):
         if kind not in KINDS:
             raise InputError(f"unknown mechanics kind {kind!r}; use one of {', '.join(KINDS)}")
         dim = mesh.dim()
@@ -173,6 +177,7 @@ class GelMechanics:
         self.du_tol = float(du_tol) * size
         self._vbasis = None
         self.contact = None
+        self.snap = bool(snap)
         if contact:
             from .contact import SelfContact
 
@@ -425,15 +430,20 @@ class GelMechanics:
                          looseness * self.du_tol, maxiter or self.maxiter, cache=self._factors)
         if not res.converged and self._factors is not None:
             self._factors.clear()
-        if not res.converged and self.contact is not None and self.contact.relax:
-            # past a snap (a crease closing) there is no nearby root: descend to the next stable state
+        relax = (self.contact is not None and self.contact.relax) or (self.snap and looseness == 1.0)
+        if not res.converged and relax:
+            # past a snap (a crease closing, a fold of the drained equilibrium) there is no nearby
+            # root: descend to the next stable state
+            from ..mesh.imperfection import smallest_edge
             from .relax import descend
+
+            step = self.contact.min_segment if self.contact is not None else smallest_edge(self.mesh)
 
             log.info("Newton failed at T=%s mu=%s (%s): energy descent", np.mean(T), np.mean(mu), res.message)
             with np.errstate(invalid="ignore", divide="ignore"):
                 res2 = descend(lambda v: self.energy(v, mu, T), lambda v: self.residual(v, mu, T), tangent,
                                self.solve_linear, u, self.free, looseness * self.rtol * self.force_scale,
-                               looseness * self.du_tol, max_step=0.25 * self.contact.min_segment)
+                               looseness * self.du_tol, max_step=0.25 * step)
             res2.iterations += res.iterations
             res2.factorizations += res.factorizations
             res2.linear_solves += res.linear_solves

@@ -28,7 +28,7 @@ def build_mechanics(scene, mesh, gel, F0, reuse_factorization=False):
     return GelMechanics(mesh, gel, F0=F0, kind=scene["scene"]["kind"], order=scene["mesh"]["order"],
                         bcs=mechanics_bcs(scene), T_ref=scene["initial"]["T"], solver=sv["linear"],
                         rtol=sv["newton_rtol"], maxiter=sv["newton_maxit"], reuse_factorization=reuse_factorization,
-                        contact=contact)
+                        contact=contact, snap=sv["snap"])
 
 
 def build_static(scene: dict) -> dict:

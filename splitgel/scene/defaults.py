@@ -123,6 +123,10 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                                      'cell means kept) or "constant" (the cell value)'),
         "memory_limit_gb": (0.0, "refuse a mesh whose expected peak memory exceeds this (GB); 0: the smaller of "
                                  "total memory and the process's address-space limit"),
+        "snap": (False, "a full-tolerance mechanics solve whose Newton fails is retried by a damped descent of the "
+                        "energy to the next stable state: a snap through a fold of the drained equilibrium (the "
+                        "buckled annulus, the holey film) is followed instead of cutting the step to dt_min; off: "
+                        "the step is cut back, and a run that cannot pass stops with its diagnosis"),
         "nonorthogonal": (False, "over-relaxed non-orthogonal correction of the transport flux: converges on "
                                  "skewed cells (Gmsh quads/hexes around holes), where the plain two-point flux "
                                  "does not, but is not monotone (may overshoot the bath value)"),
