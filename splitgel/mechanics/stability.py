@@ -79,7 +79,7 @@ def _dense(Kf, Mf, k):
 LOBPCG_FROM = 150000
 
 
-def lobpcg_lowest(K, M, free, k, near_nullspace=None, blocksize=3, tol=1e-4, maxiter=400, seed=0, passes=4):
+def lobpcg_lowest(K, M, free, k, near_nullspace=None, blocksize=3, tol=1e-6, maxiter=400, seed=0, passes=4):
     """The ``k`` lowest eigenpairs of ``K phi = lambda M phi`` on the free dofs, by AMG-preconditioned LOBPCG.
 
     ``K`` may be indefinite (the point of a stability check).  The preconditioner is a
