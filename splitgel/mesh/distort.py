@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from .imperfection import moved, smallest_edge
 
 
 def distort(mesh, amount=0.2, seed=0):
@@ -33,8 +34,7 @@ def distort(mesh, amount=0.2, seed=0):
     if not 0.0 <= amount < 0.4:
         raise InputError(f"distort amount must be in [0, 0.4), got {amount}")
     p = mesh.p.copy()
-    edges = mesh.facets if mesh.dim() == 2 else mesh.edges
-    h = np.min(np.linalg.norm(p[:, edges[0]] - p[:, edges[1]], axis=0))
+    h = smallest_edge(mesh)
     rng = np.random.default_rng(seed)
     delta = rng.uniform(-amount * h, amount * h, size=p.shape)
     lo, hi = p.min(axis=1, keepdims=True), p.max(axis=1, keepdims=True)
@@ -44,9 +44,4 @@ def distort(mesh, amount=0.2, seed=0):
     on_plane[np.unique(mesh.facets[:, mesh.boundary_facets()])] = True
     planar = np.any((np.abs(p - lo) < tol) | (np.abs(p - hi) < tol), axis=0)
     delta[:, on_plane & ~planar] = 0.0
-    out = type(mesh)(p + delta, mesh.t.copy())
-    if mesh.boundaries:
-        out = out.with_boundaries(dict(mesh.boundaries))
-    if out.subdomains is None and mesh.subdomains:
-        out = out.with_subdomains(dict(mesh.subdomains))
-    return out
+    return moved(mesh, delta)
