@@ -88,6 +88,7 @@ class StepControl:
     fs_forcing: float = _scene_default("time", "fs_forcing")
     max_steps: int = _scene_default("time", "max_steps")
     scheme: str = _scene_default("time", "scheme")
+    coupling: str = _scene_default("time", "coupling")
     rtol: float = _scene_default("time", "rtol")
     atol: float = _scene_default("time", "atol")
     atol_T: float = _scene_default("time", "atol_T")
@@ -194,6 +195,28 @@ class CoupledState:
                    defect_step=arrays.get("defect_step"),
                    past_t=past_t, past=past, q_last=float(meta.get("q_last", 0.0)),
                    err_last=float(meta.get("err_last", 0.0)), totals=dict(meta["totals"]))
+
+
+@dataclass
+class _Balance:
+    """The solvent balance of one step as the coupled Newton needs it (a ``CellBalance``)."""
+
+    solvent: object
+    dt: float
+    Jp_old: np.ndarray
+    rates: np.ndarray | None
+    tol: float
+
+    @property
+    def storage(self) -> np.ndarray:
+        return self.solvent.cell_measure / self.dt
+
+    def residual(self, fields, mu):
+        return self.solvent.balance(self.dt, mu, fields["Jp"], self.Jp_old, fields["J"], fields["Cinv_p"],
+                                    self.rates)
+
+    def jacobian(self, fields, mu):
+        return self.solvent.balance_jacobian(fields["J"], fields["Jp"], fields["Cinv_p"])
 
 
 class StepFailed(Exception):
@@ -502,7 +525,20 @@ class OperatorSplit:
             history = None if prev is None else -coef.beta / coef.dt_eff * (fields_n["Jp"] - prev["Jp"])
             # the ledger's per-cell error so far is stored now, so it never accumulates
             carry = None if state.defect is None else state.defect / coef.dt_eff
-            u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, _plus(history, carry))
+            rates = _plus(history, carry)
+            if self._monolithic_step():
+                try:
+                    start = {k: self._predicted(state, k, state.t + dt) for k in ("u", "mu")}
+                    u, mu, fields = self._monolithic(state, coef.dt_eff, T_new, totals, stats, rates, **start)
+                except StepFailed as fail:
+                    # the split shares the fixed point, and needs no derivative of the limited
+                    # reconstruction (not smooth while the field is still uniform, right after the jump)
+                    log.debug("t=%.6g: coupled Newton failed (%s); fixed-stress iterations instead", state.t, fail)
+                    totals["coupled_fallbacks"] = totals.get("coupled_fallbacks", 0) + 1
+                    self.mech.forget_factorizations()
+                    u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
+            else:
+                u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
         else:
             u, mu, fields, T_new = self._heat_driven(state, coef.dt_eff, T_new, totals, stats, T_start)
 
@@ -517,7 +553,7 @@ class OperatorSplit:
             q = coef.dt_eff * inflow + coef.beta * state.q_last
             inflow_integral += q
         defect, defect_step = self._carry(state, stats.defect, coef)
-        past = ({"mu": state.mu, "T": state.T, "Jp": fields_n["Jp"]},) + state.past[:1]
+        past = ({"mu": state.mu, "T": state.T, "Jp": fields_n["Jp"], "u": state.u},) + state.past[:1]
         new = replace(state, t=state.t + dt, step=state.step + 1, u=u, mu=mu, T=T_new, fields=fields,
                       content=content, inflow_integral=inflow_integral, totals=totals,
                       defect=defect, defect_step=defect_step, past_t=(state.t,) + state.past_t[:1],
@@ -670,6 +706,51 @@ class OperatorSplit:
                                       u_new, x_next, fields_new)
             x, u_k, fields_k, exact = x_next, u_new, fields_new, loose == 1.0
         raise _not_converged(c, r, resid, spinodal)
+
+    def _monolithic_step(self) -> bool:
+        return self.control.coupling == "monolithic" and not self.mech.frozen and self.control.iterations > 1
+
+    def _predicted(self, state, name, t_new):
+        """``state.<name>`` at ``t_new``, extrapolated through the last accepted states (the
+        scheme's predictor; a history without the field gives its last value)."""
+        npts = min(order(self._scheme()) + 1, len(state.past_t) + 1)
+        if any(name not in p for p in state.past[: npts - 1]):
+            npts = 1
+        times = [state.t, *state.past_t][:npts]
+        values = [getattr(state, name)] + [p[name] for p in state.past][: npts - 1]
+        return predict(times, values, t_new)
+
+    def _monolithic(self, state, dt, T_new, totals, stats, rates=None, u=None, mu=None):
+        """One Newton on (u, mu) together over the effective step ``dt`` (``time.coupling = "monolithic"``).
+
+        The mechanics solves the step's coupled equations (:mod:`splitgel.mechanics.coupled`)
+        with the solvent balance of :meth:`SolventPort.balance`: the same discrete balance
+        a converged fixed-stress iteration satisfies, so the two couplings share their
+        fixed point.  What the accepted state leaves of the balance (below ``tol``) is the
+        step's ledger defect, booked into the next step as the split's is.
+        """
+        fields_n = state.fields
+        balance = _Balance(self.solvent, dt, fields_n["Jp"], rates, self.control.tol)
+        res, mu = self.mech.solve_coupled(state.mu if mu is None else mu, T_new, state.u if u is None else u,
+                                          balance)
+        totals["mechanics assembly"] += res.time_assembly
+        totals["mechanics solve"] += res.time_solve
+        stats.newton_iterations += res.iterations
+        stats.fs_iterations = res.iterations
+        if not res.converged:
+            where = dict(res.where) or {"quantity": "coupled residual"}
+            raise StepFailed(f"coupled Newton did not converge ({res.message})", where)
+        self._check_finite({"mu": mu}, state, dt)
+        fields = self.mech.cell_fields(res.u, mu, T_new)
+        self._check_finite(fields, state, dt)
+        resid = self.solvent.balance(dt, mu, fields["Jp"], fields_n["Jp"], fields["J"], fields["Cinv_p"], rates)
+        # the change of J' the accepted state has beyond what its balance books
+        defect = resid * dt / self.solvent.cell_measure
+        _spinodal(law.capacity(fields["J"], fields["Ibar"], T_new, self.gel), stats)
+        stats.mass_residual = float(np.max(np.abs(defect)))
+        stats.defect = defect
+        stats.inflow = self.solvent.inflow(mu, fields["J"], fields["Jp"], fields["Cinv_p"])
+        return res.u, mu, fields
 
     def _accepted(self, stats, r, defect, info, mu_solved, fields_solved, u, mu, fields):
         """Book the accepted state: its residual, its ledger defect and the last solve's inflow.

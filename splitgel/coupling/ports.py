@@ -40,6 +40,21 @@ class Equilibrium:
     time_solve: float = 0.0
 
 
+class CellBalance(Protocol):
+    """The step's solvent balance as the coupled solve sees it (built by the driver)."""
+
+    #: ``d balance / d J'`` per cell: cell volume / dt
+    storage: np.ndarray
+    #: tolerance of the balance in J' units
+    tol: float
+
+    def residual(self, fields: dict, mu: np.ndarray) -> np.ndarray:
+        """The balance per cell at the mechanics' cell means (``J, Jp, Cinv_p``) and ``mu``."""
+
+    def jacobian(self, fields: dict, mu: np.ndarray):
+        """Its derivative in ``mu`` at frozen coefficients (sparse, ncells x ncells)."""
+
+
 class MechanicsPort(Protocol):
     """Quasi-static equilibrium at given cell fields mu and T."""
 
@@ -52,6 +67,12 @@ class MechanicsPort(Protocol):
 
     def cell_fields(self, u: np.ndarray, mu: np.ndarray, T: np.ndarray) -> dict:
         """``J, Jp, Ibar, sigma_m`` (ncells,) and ``Cinv_p`` (dim, dim, ncells)."""
+
+    def solve_coupled(self, mu0: np.ndarray, T: np.ndarray, u0: np.ndarray, balance: CellBalance,
+                      looseness: float = 1.0) -> tuple[MechanicsSolution, np.ndarray]:
+        """Displacement and cell mu together, from ``(u0, mu0)``, with the solvent ``balance``
+        (``time.coupling = "monolithic"``; not called on a ``frozen`` stand-in).  Never raises for
+        numerical trouble: ``converged = False`` says it."""
 
     def forget_factorizations(self) -> None:
         """Drop whatever is kept between solves (the next solve depends on its arguments alone)."""
@@ -98,6 +119,16 @@ class SolventPort(Protocol):
               J: np.ndarray, Cinv_p: np.ndarray, cap: np.ndarray,
               extra_rate: np.ndarray | None) -> tuple[np.ndarray, SolventResult]:
         """mu of the next iterate, and the solve's result."""
+
+    #: mesh-state cell volumes (2 pi r-weighted in r-z)
+    cell_measure: np.ndarray
+
+    def balance(self, dt: float, mu: np.ndarray, Jp: np.ndarray, Jp_old: np.ndarray, J: np.ndarray,
+                Cinv_p: np.ndarray, rate: np.ndarray | None = None) -> np.ndarray:
+        """The step's discrete balance per cell, integrated (zero at the coupled solution)."""
+
+    def balance_jacobian(self, J: np.ndarray, Jp: np.ndarray, Cinv_p: np.ndarray):
+        """``d balance / d mu`` at frozen mobility (sparse)."""
 
     def content(self, Jp: np.ndarray) -> float:
         """Solvent content: sum over cells of mesh volume times J'."""

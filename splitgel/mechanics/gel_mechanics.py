@@ -169,6 +169,8 @@ class GelMechanics:
         # many solves; the stopping test is full Newton's
         self._factors = None
         self.reuse_factorization(reuse_factorization)
+        #: the kept factorisation of the coupled (u, mu) system (mechanics.coupled)
+        self._coupled_cache = None
 
         # Unit-stress force scale: what 1 kT/nu of stress puts on the dofs.
         self.force_scale = float(np.linalg.norm(
@@ -358,6 +360,8 @@ class GelMechanics:
         """
         if self._factors is not None:
             self._factors.clear()
+        if self._coupled_cache is not None:
+            self._coupled_cache.clear()
         forget = getattr(self.solve_linear, "forget", None)
         if forget is not None:
             forget()
@@ -503,6 +507,42 @@ class GelMechanics:
                 "Cinv_p": self._mean(Cinv[: self.dim, : self.dim]),
             }
         return out
+
+    def transport_fields(self, u):
+        """The cell means the solvent balance needs, ``J``, ``Jp`` and ``Cinv_p`` (no stresses).
+
+        The same values as :meth:`cell_fields`, at a fraction of its cost (a coupled
+        Newton evaluates them at every iterate).
+        """
+        F, Fp = self.kinematics(u)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            J = law.det(F)
+            C = np.einsum("kI...,kJ...->IJ...", Fp, Fp)
+            Cinv = np.linalg.inv(C.transpose(2, 3, 0, 1)).transpose(2, 3, 0, 1)
+        return {"J": self._mean(J), "Jp": self._mean(J / self.J0), "Cinv_p": self._mean(Cinv[: self.dim, : self.dim])}
+
+    def volume_derivative(self, u):
+        """``d (J w_q / J0) / d u_e`` at each quadrature point: (nel, nqp, nvec).
+
+        ``dJ = J H : dF`` with ``dF = grad(du) F0``; weighted by the integration weight
+        ``w_q`` over ``J0``, it is both the change of an element's solvent volume ``J'``
+        with its dofs and (times ``-T/T_ref``) the change of its residual with ``mu`` at
+        the point, since ``dS/dmu = -J H`` (``S = Nv (F - H) + J (m1 - mu) H``).
+        """
+        F, _ = self.kinematics(u)
+        _, J, H = law.kinematics(F)
+        w = J * self.dx / self.J0
+        P = np.stack([H[i, K] * self._f0q[K] * w for (i, K) in self.pairs], axis=-1)
+        return self.op.divergence_points(P)
+
+    def solve_coupled(self, mu0, T, u0, balance, looseness=1.0):
+        """Displacement and cell mu together (see :func:`splitgel.mechanics.coupled.solve_coupled`).
+
+        Here ``mu`` is constant over each element (``solver.field_transfer = "constant"``).
+        """
+        from .coupled import CellConstant, solve_coupled
+
+        return solve_coupled(self, CellConstant(self.nel, self.nqp), mu0, T, u0, balance, looseness)
 
     def quadrature_F(self, u):
         """Full ``F`` (3, 3, nel, nqp) at quadrature points, for the material law."""

@@ -117,6 +117,10 @@ class DenseOperator:
         Bf = self.B.reshape(self.nel, -1, self.nvec)
         return (Bf.transpose(0, 2, 1) @ P.reshape(self.nel, -1, 1))[:, :, 0]
 
+    def divergence_points(self, P):
+        """``B^T P`` at each quadrature point, not summed: (nel, nqp, nvec)."""
+        return np.einsum("eqpa,eqp->eqa", self.B, P)
+
     def stiffness(self, D):
         """Element matrices ``B^T D B`` for weighted moduli ``D`` (nel, nqp, npairs, npairs)."""
         DB = D @ self.B
@@ -160,6 +164,11 @@ class SolidOperator:
     def divergence(self, P):
         Pk = P.reshape(self.nel, self.nqp, 3, 3).transpose(0, 1, 3, 2).reshape(self.nel, -1, 3)
         return (self.GT @ Pk).reshape(self.nel, -1)
+
+    def divergence_points(self, P):
+        """``B^T P`` at each quadrature point, not summed: (nel, nqp, nvec), local dofs ``3 a + i``."""
+        Pk = P.reshape(self.nel, self.nqp, 3, 3)  # (i, K)
+        return np.einsum("eqKa,eqiK->eqai", self.G, Pk).reshape(self.nel, self.nqp, -1)
 
     def stiffness(self, D):
         D6 = D.reshape(self.nel, self.nqp, 3, 3, 3, 3)  # (i, K, j, L)

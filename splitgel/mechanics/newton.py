@@ -79,7 +79,8 @@ class FactorCache:
         self.lu = None
 
 
-def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_halvings=12, cache=None):
+def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_halvings=12, cache=None,
+           weights=None):
     """Solve ``residual(u) = 0``.
 
     Parameters
@@ -102,19 +103,28 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
     cache : FactorCache, optional
         Reuse a kept factorisation (modified Newton) while it contracts the residual by
         ``cache.rate`` per step; otherwise a fresh tangent is factorised (and kept).
+    weights : ndarray, optional
+        Per-dof weights of the residual norm (the tests and the line search measure
+        ``||weights * r||``; the linear solves take ``r`` as it is): a system whose
+        equations carry different units weighs them by their tolerances.
 
     Returns
     -------
     NewtonResult
     """
     res = NewtonResult(u=u.copy(), converged=False)
+    w = None if weights is None else np.asarray(weights, float)[free]
+
+    def norm(r):
+        return float(np.linalg.norm(r[free] if w is None else w * r[free]))
+
     t0 = time.perf_counter()
     r, bad = residual(u)
     res.time_assembly += time.perf_counter() - t0
     if bad is not None:
         res.message, res.where = "inadmissible initial guess: " + bad["why"], bad
         return res
-    rn = float(np.linalg.norm(r[free]))
+    rn = norm(r)
     res.residual_norms.append(rn)
     if not np.isfinite(rn):
         res.message = "residual is not finite at the initial guess"
@@ -141,7 +151,7 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
                 trial = u + du
                 rt, bad = residual(trial)
                 res.time_assembly += time.perf_counter() - t2
-                rtn = float(np.linalg.norm(rt[free])) if bad is None else np.inf
+                rtn = norm(rt) if bad is None else np.inf
                 if bad is None and np.isfinite(rtn) and (rtn <= cache.rate * rn or rtn <= r_tol):
                     it += 1
                     res.iterations = it
@@ -198,7 +208,7 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
             rt, bad = residual(trial)
             res.time_assembly += time.perf_counter() - t0
             if bad is None:
-                rtn = float(np.linalg.norm(rt[free]))
+                rtn = norm(rt)
                 # Sufficient decrease, or already below tolerance (the norm
                 # sits on its round-off floor and need not decrease further).
                 if np.isfinite(rtn) and (rtn <= (1.0 - 1e-4 * alpha) * rn or rtn <= r_tol):

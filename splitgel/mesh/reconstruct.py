@@ -130,14 +130,62 @@ class QuadratureReconstruction:
         xc = np.einsum("icq,cq->ic", xq, dx) / dx.sum(axis=1)
         self.G, self.gb, self.touches = gradient_operator(mesh, xc, fixed, self.other)
         self.offset = xq - xc[:, :, None]
+        #: the distance-2 colouring of the cells, made on the first :meth:`jacobian`
+        self._colours = None
+
+    def _delta_and_limiter(self, v, v_b):
+        g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
+        delta = np.einsum("icq,ic->cq", self.offset, g)
+        lo, hi = _neighbour_range(self.other, v, float(v_b), self.touches)
+        return delta, _limit(v, delta, lo, hi)
 
     def values(self, v, v_b=0.0) -> np.ndarray:
         """The field at the quadrature points, shape (ncells, nqp)."""
         v = np.asarray(v, float)
-        g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
-        delta = np.einsum("icq,ic->cq", self.offset, g)
-        lo, hi = _neighbour_range(self.other, v, float(v_b), self.touches)
-        return v[:, None] + _limit(v, delta, lo, hi)[:, None] * delta
+        delta, phi = self._delta_and_limiter(v, v_b)
+        return v[:, None] + phi[:, None] * delta
+
+    def jacobian(self, v, v_b=0.0):
+        """``d values / d v``: sparse ((ncells nqp) x ncells), rows ``c nqp + q``.
+
+        A cell's values depend on its own value and its facet neighbours' (the gradient
+        fit and the limiter's range), so central differences over a distance-2 colouring
+        of the cells give every column in one pair of evaluations per colour.  The
+        limiter is not smooth where a field is uniform; elsewhere this is its exact
+        derivative to the differences' accuracy (about 1e-9 relative).
+        """
+        v = np.asarray(v, float)
+        if self._colours is None:
+            self._colours, self._ring = _distance2_colouring(self.other)
+        rows, cols = self._ring
+        nc, nq = v.size, self.offset.shape[2]
+        h = 1e-7 * max(1.0, float(np.max(np.abs(v))), abs(float(v_b)))
+        vals = np.empty((rows.size, nq))
+        for k in range(int(self._colours.max()) + 1):
+            e = np.where(self._colours == k, h, 0.0)
+            d = (self.values(v + e, v_b) - self.values(v - e, v_b)) / (2.0 * h)
+            mine = self._colours[cols] == k
+            vals[mine] = d[rows[mine]]
+        r = (rows[:, None] * nq + np.arange(nq)[None, :]).ravel()
+        c = np.repeat(cols, nq)
+        return sp.csr_matrix((vals.ravel(), (r, c)), shape=(nc * nq, nc))
+
+
+def _distance2_colouring(other):
+    """Colours of the cells such that no two within two facet steps share one, and the
+    (row, column) pairs of the cells each cell's values depend on (itself and its neighbours)."""
+    nf, nc = other.shape
+    live = other >= 0
+    rows = np.concatenate([np.arange(nc), np.broadcast_to(np.arange(nc), other.shape)[live]])
+    cols = np.concatenate([np.arange(nc), other[live]])
+    A = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(nc, nc))
+    A2 = (A @ A).tocsr()
+    colours = np.full(nc, -1)
+    for c in range(nc):
+        taken = colours[A2.indices[A2.indptr[c]:A2.indptr[c + 1]]]
+        free = np.setdiff1d(np.arange(taken.size + 1), taken[taken >= 0])
+        colours[c] = free[0]
+    return colours, (rows, cols)
 
 
 class PointReconstruction:

@@ -65,8 +65,39 @@ class FieldTransfer:
         """The drained tangent at the fields the solve used (the stability monitor's operator)."""
         return self.mech.tangent(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
 
+    def solve_coupled(self, mu0, T, u0, balance, looseness=1.0):
+        """Displacement and cell mu together, mu reconstructed at the quadrature points
+        (:func:`splitgel.mechanics.coupled.solve_coupled`)."""
+        from ..mechanics.coupled import solve_coupled
+
+        return solve_coupled(self.mech, _Reconstructed(self), mu0, self._at_points(T, self.T_bath), u0,
+                             balance, looseness)
+
     def cell_fields(self, u, mu, T):
         return self.mech.cell_fields(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
 
     def __getattr__(self, name):
         return getattr(self.mech, name)
+
+
+class _Reconstructed:
+    """The transfer's map of cell mu to quadrature points, and its derivative (a ``PointValues``)."""
+
+    def __init__(self, transfer: FieldTransfer):
+        self.t = transfer
+        mech = transfer.mech
+        self._constant = None if transfer.bath_acts else _cell_constant(mech.nel, mech.nqp)
+
+    def values(self, mu):
+        return self.t._at_points(mu, self.t.mu_bath)
+
+    def jacobian(self, mu):
+        if self._constant is not None:
+            return self._constant
+        return self.t.recon.jacobian(mu, self.t.mu_bath)
+
+
+def _cell_constant(nel, nqp):
+    from ..mechanics.coupled import CellConstant
+
+    return CellConstant(nel, nqp).jacobian(None)

@@ -21,6 +21,7 @@ from ..errors import InputError
 from ..material.params import CHI_FIT_RANGE, PRESETS, Gel
 from .defaults import (
     CONTINUATIONS,
+    COUPLINGS,
     DEFAULTS,
     ELEMENTS,
     FREE_TABLES,
@@ -221,6 +222,8 @@ def _check_values(doc: dict) -> None:
                          f"{doc['solver']['field_transfer']!r}")
     if time["scheme"] not in SCHEMES:
         raise InputError(f"time.scheme must be one of {', '.join(SCHEMES)}, got {time['scheme']!r}")
+    if time["coupling"] not in COUPLINGS:
+        raise InputError(f"time.coupling must be one of {', '.join(COUPLINGS)}, got {time['coupling']!r}")
     if time["growth"] < 1.0:
         raise InputError(f"time.growth must be >= 1, got {time['growth']}")
     _positive(doc, "time", "fs_beta")

@@ -601,6 +601,11 @@ class FVOperator:
         sysm = self.system(K_cell, boundary=boundary)
         return self.disc.face_flux(sysm, self.view.cell_values(u, self.name))
 
+    def diffusion_matrix(self, K_cell):
+        """``-d/du`` of :meth:`divergence_integral` (CSC): the system's matrix without storage or sink."""
+        A, _ = self.disc.matrix(self.system(K_cell))
+        return A
+
     def divergence_integral(self, K_cell, u, boundary=None) -> np.ndarray:
         """Cell integrals of ``Div(K Grad u)`` (weighted); their sum is the boundary inflow."""
         return self.disc.scatter(self.face_flux(K_cell, u, boundary))

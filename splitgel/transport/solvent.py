@@ -186,6 +186,37 @@ class SolventTransport:
         info.clipped = clipped
         return mu, info
 
+    # -- the balance as one residual (the coupled Newton, time.coupling = "monolithic") ------
+    def balance(self, dt, mu, Jp, Jp_old, J, Cinv_p, rate=None) -> np.ndarray:
+        """The step's discrete balance per cell, integrated: zero at the coupled solution.
+
+        ``V (J' - J'^n)/dt + V r - int Div0(Mbar Grad0 mu)``, with the mobility at the
+        given fields and mu = mu_bath on the bath faces: the equation a converged
+        fixed-stress iteration satisfies, in content per tbar.
+
+        Parameters
+        ----------
+        dt : float
+        mu, Jp, Jp_old, J : ndarray (ncells,)
+        Cinv_p : ndarray (dim, dim, ncells)
+        rate : ndarray (ncells,), optional
+            Known rates of J' (BDF2's history, the ledger's carried defect).
+
+        Returns
+        -------
+        ndarray (ncells,)
+        """
+        v = self.view
+        M = self.mobility(J, Jp, Cinv_p)
+        storage = (v.cell_values(Jp, "Jp") - v.cell_values(Jp_old, "Jp_old")) / dt
+        if rate is not None:
+            storage = storage + v.cell_values(rate, "rate")
+        return v.cell_measure * storage - self.op.divergence_integral(M, v.cell_values(mu, "mu"))
+
+    def balance_jacobian(self, J, Jp, Cinv_p):
+        """``d balance / d mu`` at the given (frozen) mobility: the diffusion matrix (CSC)."""
+        return self.op.diffusion_matrix(self.mobility(J, Jp, Cinv_p))
+
     def inflow(self, mu, J, Jp, Cinv_p) -> float:
         """Net solvent inflow rate through the bath faces for the given fields.
 

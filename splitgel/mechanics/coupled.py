@@ -1,0 +1,167 @@
+"""Displacement and cell chemical potential solved together: one Newton for the coupled step.
+
+The fixed-stress split solves the mechanics *drained*, at a given mu.  Where the drained
+equilibrium folds (a plate buckling into its next shape, a crease closing) that solve is
+singular and the split stalls, although the coupled step, nearly undrained at small
+``dt``, is regular there.  This module solves the step's two equations at once
+(``time.coupling = "monolithic"``, docs/model.md section 10):
+
+.. math::
+
+    R_u(u, \\mu) = 0, \\qquad
+    R_\\mu(u, \\mu)_c = V_c \\Big(\\frac{J'_c(u) - J'^n_c}{\\Delta t} + r_c\\Big)
+    - \\int_{\\partial V_c} M(u) \\nabla\\mu \\cdot n \\, dA = 0
+
+with Newton on ``x = (u, mu)`` and the Jacobian
+
+.. math::
+
+    \\begin{pmatrix} K & B \\\\ -\\Delta t\\, C & -\\Delta t\\, A \\end{pmatrix}, \\quad
+    B = \\frac{\\partial R_u}{\\partial \\mu}, \\;
+    C = \\frac{\\partial (V J')}{\\partial u}\\frac{1}{\\Delta t}, \\;
+    A = \\frac{\\partial R_\\mu}{\\partial \\mu}\\Big|_{M}
+
+``B`` and ``C`` come from the same array, ``d(J w_q / J0)/du`` per quadrature point
+(:meth:`GelMechanics.volume_derivative`), because ``dS/dmu = -J F^{-T}``.  ``A`` is the
+finite-volume diffusion matrix at frozen mobility; the mobility's dependence on ``u``
+(and the reconstruction limiter's on mu) is left out of the Jacobian, not of the
+residual, so the converged state is the monolithic one and only the rate changes.  The
+mass rows are scaled by ``W = dt / V`` and the ratio of the two tolerances, so that one
+norm tests both balances.  The factorisation of the coupled matrix is kept between
+iterations and steps (modified Newton, :class:`~splitgel.mechanics.newton.FactorCache`)
+while it contracts the residual.
+
+The mechanics knows nothing of the transport: the balance comes in as a
+:class:`CellBalance`, the quadrature values of mu as a :class:`PointValues`.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+
+from .newton import FactorCache, NewtonResult, newton
+from .solvers import SymmetricLU
+
+
+class CellBalance(Protocol):
+    """The solvent balance per cell, as the coupled Newton needs it."""
+
+    #: the step (its effective size)
+    dt: float
+    #: ``dR_mu/dJ'`` per cell: ``V_c / dt``
+    storage: np.ndarray
+    #: tolerance of the balance, in J' units (``|R_mu| dt / V <= tol``)
+    tol: float
+
+    def residual(self, fields: dict, mu: np.ndarray) -> np.ndarray:
+        """``R_mu`` per cell at the mechanics' cell means ``fields`` (J, Jp, Cinv_p) and ``mu``."""
+
+    def jacobian(self, fields: dict, mu: np.ndarray):
+        """``dR_mu/dmu`` at frozen coefficients (sparse, ncells x ncells)."""
+
+
+class PointValues(Protocol):
+    """Cell values of mu at the quadrature points, and the derivative of that map."""
+
+    def values(self, mu: np.ndarray):
+        """What :meth:`GelMechanics.residual` takes as mu."""
+
+    def jacobian(self, mu: np.ndarray):
+        """``d mu_q / d mu_c`` (sparse, (nel nqp) x ncells), rows ``e nqp + q``."""
+
+
+class CellConstant:
+    """mu constant over each element (``solver.field_transfer = "constant"``)."""
+
+    def __init__(self, nel: int, nqp: int):
+        self.nel, self.nqp = nel, nqp
+        self._P = sp.csr_matrix((np.ones(nel * nqp), (np.arange(nel * nqp), np.repeat(np.arange(nel), nqp))),
+                                shape=(nel * nqp, nel))
+
+    def values(self, mu):
+        return np.asarray(mu, float)
+
+    def jacobian(self, mu):
+        return self._P
+
+
+def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance: CellBalance, looseness=1.0):
+    """Newton on ``(u, mu)`` for the coupled step.
+
+    Parameters
+    ----------
+    mech : GelMechanics
+    transfer : PointValues
+    mu0 : ndarray (ncells,)
+        Starting mu (cell values; cell k is element k).
+    T : float or ndarray
+        Temperature as :meth:`GelMechanics.residual` takes it.
+    u0 : ndarray (ndofs,)
+    balance : CellBalance
+    looseness : float
+        Scales both tolerances (>= 1).
+
+    Returns
+    -------
+    res : NewtonResult
+        ``res.u`` the displacement; iterations, factorisations and linear solves of the
+        coupled system (counted in ``mech.counters`` too).
+    mu : ndarray (ncells,)
+    """
+    n, m = mech.ndofs, mech.nel
+    r_tol = looseness * mech.rtol * mech.force_scale
+    # The mass rows are solved times -dt, which makes the matrix nearly symmetric
+    # ([[K, B], [B^T, -dt A]], with dt C = -B^T / (T/T_ref) where mu is cell-constant) and
+    # its rows of one size; the norm weighs them so that a mass residual of tol (J' units)
+    # in every cell counts as much as r_tol
+    dt = float(balance.dt)
+    volume = dt * balance.storage
+    weights = np.concatenate([np.ones(n), r_tol / (looseness * balance.tol * np.sqrt(m)) / volume])
+    free_u = mech.free
+    keep = sp.diags(free_u.astype(float))
+    free = np.concatenate([free_u, np.ones(m, bool)])
+    nel, nqp = mech.nel, mech.nqp
+    nvec = mech.gdofs.shape[1]
+    rows = np.repeat(mech.gdofs[:, None, :], nqp, axis=1).ravel()
+    cols = np.repeat(np.arange(nel * nqp), nvec)
+    crow = np.repeat(np.arange(nel), nvec)
+
+    def residual(x):
+        u, mu = x[:n], x[n:]
+        r_u, bad = mech.residual(u, transfer.values(mu), T)
+        if bad is not None:
+            return np.full(n + m, np.nan), bad
+        r_mu = balance.residual(mech.transport_fields(u), mu)
+        return np.concatenate([r_u, -dt * r_mu]), None
+
+    def tangent(x):
+        u, mu = x[:n], x[n:]
+        mu_q = transfer.values(mu)
+        mech._config = u
+        K = mech.tangent(u, mu_q, T)
+        dV = mech.volume_derivative(u)  # (nel, nqp, nvec)
+        _, _, scale = mech._fields(mu_q, T)
+        bq = -dV * np.broadcast_to(scale, (nel, nqp))[:, :, None]
+        B = keep @ (sp.csr_matrix((bq.ravel(), (rows, cols)), shape=(n, nel * nqp)) @ transfer.jacobian(mu))
+        dJp = dV.sum(axis=1) / mech.dx.sum(axis=1)[:, None]  # d(cell mean of J')/du_e
+        C = sp.csr_matrix((dJp.ravel(), (crow, mech.gdofs.ravel())), shape=(m, n)) @ keep
+        fields = mech.transport_fields(u)
+        A = balance.jacobian(fields, mu)
+        return sp.bmat([[K, B], [sp.diags(-dt * balance.storage) @ C, -dt * A]], format="csc")
+
+    if mech._coupled_cache is None:
+        mech._coupled_cache = FactorCache(SymmetricLU)
+    x0 = np.concatenate([mech.initial_guess(u0), np.asarray(mu0, float)])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        res = newton(residual, tangent, None, x0, free, r_tol, looseness * mech.du_tol,
+                     mech.maxiter, cache=mech._coupled_cache, weights=weights)
+    x = res.u
+    res.u = x[:n].copy()
+    mech._count(res, None, None)
+    return res, x[n:].copy()
+
+
+__all__ = ["CellBalance", "CellConstant", "NewtonResult", "PointValues", "solve_coupled"]
