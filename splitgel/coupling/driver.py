@@ -717,7 +717,7 @@ class OperatorSplit:
         if any(name not in p for p in state.past[: npts - 1]):
             npts = 1
         times = [state.t, *state.past_t][:npts]
-        values = [getattr(state, name)] + [p[name] for p in state.past][: npts - 1]
+        values = [getattr(state, name)] + [p[name] for p in state.past[: npts - 1]]
         return predict(times, values, t_new)
 
     def _monolithic(self, state, dt, T_new, totals, stats, rates=None, u=None, mu=None):

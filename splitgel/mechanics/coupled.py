@@ -45,6 +45,13 @@ import scipy.sparse as sp
 from .newton import FactorCache, NewtonResult, newton
 from .solvers import SymmetricLU
 
+#: a kept factorisation of the coupled matrix serves while it contracts the residual by this
+#: per iteration.  The matrix depends on dt and the limiter is not smooth, so a stale one
+#: rarely reaches the mechanics' 0.1; measured on the 4^3 method-1 cube, 182 steps: 0.1 -> 177
+#: factorisations and 774 linear solves, 0.5 -> 57 and 855, 0.7 -> 48 and 899, 0.9 -> 46 and
+#: 913 (8^3: 0.7 -> 35 and 966, 0.9 -> 33 and 964)
+KEPT_FACTOR_RATE = 0.7
+
 
 class CellBalance(Protocol):
     """The solvent balance per cell, as the coupled Newton needs it."""
@@ -153,7 +160,7 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance: CellBalance,
         return sp.bmat([[K, B], [sp.diags(-dt * balance.storage) @ C, -dt * A]], format="csc")
 
     if mech._coupled_cache is None:
-        mech._coupled_cache = FactorCache(SymmetricLU)
+        mech._coupled_cache = FactorCache(SymmetricLU, rate=KEPT_FACTOR_RATE)
     x0 = np.concatenate([mech.initial_guess(u0), np.asarray(mu0, float)])
     with np.errstate(invalid="ignore", divide="ignore"):
         res = newton(residual, tangent, None, x0, free, r_tol, looseness * mech.du_tol,

@@ -515,11 +515,13 @@ class GelMechanics:
         Newton evaluates them at every iterate).
         """
         F, Fp = self.kinematics(u)
+        d = self.dim
         with np.errstate(invalid="ignore", divide="ignore"):
-            J = law.det(F)
-            C = np.einsum("kI...,kJ...->IJ...", Fp, Fp)
-            Cinv = np.linalg.inv(C.transpose(2, 3, 0, 1)).transpose(2, 3, 0, 1)
-        return {"J": self._mean(J), "Jp": self._mean(J / self.J0), "Cinv_p": self._mean(Cinv[: self.dim, : self.dim])}
+            Jp = law.det(Fp)
+            # C'^{-1} = F'^{-1} F'^{-T} = G^T G with G = F'^{-T} = cof F' / J'
+            G = law.cofactor(Fp)[:, :d] / Jp
+            Cinv = np.einsum("kI...,kJ...->IJ...", G, G)
+        return {"J": self._mean(Jp * self.J0), "Jp": self._mean(Jp), "Cinv_p": self._mean(Cinv)}
 
     def volume_derivative(self, u):
         """``d (J w_q / J0) / d u_e`` at each quadrature point: (nel, nqp, nvec).

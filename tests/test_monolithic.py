@@ -1,0 +1,128 @@
+"""``time.coupling = "monolithic"``: one Newton on displacement and cell mu together.
+
+Checked against independent things:
+- the coupled Jacobian's blocks against central differences of the coupled residual
+  (the mechanics and coupling blocks exact; the balance's u-block leaves out the
+  mobility's dependence on u, a stated 1e-3-level omission);
+- the quadrature reconstruction's derivative against brute-force differences;
+- the fixed-stress split, which has the same fixed point: the same answer to the
+  tolerances, with fewer linear solves, and the solvent ledger closed.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import splitgel.mechanics.coupled as coupled
+from splitgel.cli import main
+from splitgel.run.figures import read_history
+from splitgel.run.transient import TransientRun
+from splitgel.scene.loader import load_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+M1 = str(ROOT / "studies" / "cube_method1.toml")
+SETS = ["mesh.cells=[3, 3, 3]", "mesh.order=2", "time.end=0.5", "time.stop_tol=0",
+        "output.xdmf=false", "output.figures=false"]
+
+
+def _coupled_system(monkeypatch, extra=()):
+    """The residual, tangent and start of the first coupled solve of a 2^3 Q2 method-1 cube."""
+    scene = load_scene(M1, ["mesh.cells=[2,2,2]", 'time.coupling="monolithic"', *extra])
+    tr = TransientRun(scene)
+    state = tr.initial_state()
+    grabbed = {}
+
+    class Stop(Exception):
+        pass
+
+    def grab(residual, tangent, solve, x0, free, *args, **kw):
+        grabbed.update(residual=residual, tangent=tangent, x0=x0, free=free)
+        raise Stop
+
+    monkeypatch.setattr(coupled, "newton", grab)
+    with pytest.raises(Stop):
+        tr.split._monolithic(state, 1e-3, state.T, dict(state.totals), type(state.stats)())
+    return tr, grabbed
+
+
+@pytest.mark.parametrize("transfer", ["linear", "constant"])
+def test_coupled_jacobian_matches_central_differences(monkeypatch, transfer):
+    tr, g = _coupled_system(monkeypatch, [f'solver.field_transfer="{transfer}"'])
+    R, free = g["residual"], g["free"]
+    n = tr.mech.ndofs
+    rng = np.random.default_rng(1)
+    x = g["x0"].copy()
+    # a smooth, non-uniform state (the limiter is not differentiable where mu is uniform)
+    xc = tr.mech._centroids
+    x[n:] += 2e-3 * np.sin(3 * xc[0] + 2 * xc[1] - xc[2])
+    x[:n][free[:n]] += 1e-4 * rng.standard_normal(int(free[:n].sum()))
+    K = g["tangent"](x)
+    errors = {}
+    for name, sl in (("u", slice(0, n)), ("mu", slice(n, None))):
+        v = np.zeros_like(x)
+        v[sl] = rng.standard_normal(x[sl].shape)
+        v[~free] = 0.0
+        h = 1e-6
+        fd = (R(x + h * v)[0] - R(x - h * v)[0]) / (2 * h)
+        jv = K @ v
+        for block, bs in (("R_u", slice(0, n)), ("R_mu", slice(n, None))):
+            a, b = fd[bs][free[bs]], jv[bs][free[bs]]
+            errors[(block, name)] = np.linalg.norm(a - b) / np.linalg.norm(a)
+    assert errors[("R_u", "u")] < 1e-7
+    assert errors[("R_u", "mu")] < 1e-6
+    assert errors[("R_mu", "mu")] < 1e-9
+    # d balance/du leaves out d(mobility)/du: small, not zero
+    assert 1e-6 < errors[("R_mu", "u")] < 1e-2
+
+
+def test_reconstruction_derivative_matches_brute_force(monkeypatch):
+    tr, _ = _coupled_system(monkeypatch)
+    recon = tr.mech.recon
+    nc = tr.mech.nel
+    v = -0.016 + 0.01 * np.cos(np.arange(nc))
+    J = recon.jacobian(v, 0.0).toarray()
+    h = 1e-7
+    brute = np.column_stack([(recon.values(v + h * e, 0.0) - recon.values(v - h * e, 0.0)).ravel() / (2 * h)
+                             for e in np.eye(nc)])
+    assert np.max(np.abs(J - brute)) < 1e-6 * np.max(np.abs(brute))
+
+
+def _run(out, coupling):
+    args = ["run", M1, "--out", str(out), "--quiet"]
+    for s in (*SETS, f'time.coupling="{coupling}"'):
+        args += ["--set", s]
+    assert main(args) == 0
+    return json.loads((out / "summary.json").read_text()), read_history(out / "history.csv")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("coupling")
+    return {c: _run(base / c, c) for c in ("fixed-stress", "monolithic")}
+
+
+def test_monolithic_gives_the_splits_answer(runs):
+    (s0, h0), (s1, h1) = runs["fixed-stress"], runs["monolithic"]
+    assert s1["final"]["volume_ratio"] == pytest.approx(s0["final"]["volume_ratio"], rel=1e-8)
+    for p in "ABCD":
+        assert s1["probes"][p]["stretch"] == pytest.approx(s0["probes"][p]["stretch"], rel=1e-7)
+    t = np.linspace(0.01, 0.5, 50)
+    v0, v1 = (np.interp(t, h["tbar"], h["volume_ratio"]) for h in (h0, h1))
+    assert np.max(np.abs(v1 / v0 - 1)) < 1e-6
+
+
+def test_monolithic_needs_fewer_linear_solves_and_keeps_the_ledger(runs):
+    (s0, _), (s1, _) = runs["fixed-stress"], runs["monolithic"]
+    per_step = s1["totals"]["linear_solves"] / s1["steps"]
+    assert per_step < 6 and s1["totals"]["linear_solves"] < 0.7 * s0["totals"]["linear_solves"]
+    for s in (s0, s1):
+        assert s["mass_error"] < 1e-8
+
+
+def test_unknown_coupling_is_one_clear_line(tmp_path, capsys):
+    code = main(["run", M1, "--out", str(tmp_path / "x"), "--set", 'time.coupling="both"'])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "time.coupling" in err[0]
