@@ -38,8 +38,10 @@ from splitgel.material import Gel, law
 
 def _control(**kw):
     """StepControl with the settings these tests were written for: fixed steps of implicit Euler
-    unless they ask otherwise (the library defaults are the scene defaults: BDF2 with error control)."""
-    base = {"scheme": "euler", "rtol": 0.0, "max_change": 0.05, "stop_tol": 0.0, "max_steps": 0}
+    and the fixed-stress split unless they ask otherwise (the library defaults are the scene
+    defaults: BDF2 with error control, the coupled Newton; tests/test_monolithic.py has that)."""
+    base = {"scheme": "euler", "rtol": 0.0, "max_change": 0.05, "stop_tol": 0.0, "max_steps": 0,
+            "coupling": "fixed-stress"}
     return StepControl(**{**base, **kw})
 
 GEL = Gel(Nv=0.01)

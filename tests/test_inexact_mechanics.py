@@ -18,7 +18,7 @@ from splitgel.run.figures import read_history
 ROOT = Path(__file__).resolve().parents[1]
 M1 = str(ROOT / "studies" / "cube_method1.toml")
 SETS = ["mesh.cells=[3, 3, 3]", "mesh.order=2", "time.end=0.5", "time.stop_tol=0",
-        "output.xdmf=false", "output.figures=false"]
+        "output.xdmf=false", "output.figures=false", 'time.coupling="fixed-stress"']
 
 
 def _run(out, forcing):

@@ -708,7 +708,11 @@ class OperatorSplit:
         raise _not_converged(c, r, resid, spinodal)
 
     def _monolithic_step(self) -> bool:
-        return self.control.coupling == "monolithic" and not self.mech.frozen and self.control.iterations > 1
+        """Whether a solvent step is one coupled Newton (``time.coupling``; "auto": unless FiPy solves the transport)."""
+        c = self.control
+        if c.coupling == "fixed-stress" or self.mech.frozen or c.iterations == 1:
+            return False
+        return c.coupling == "monolithic" or self.solvent.engine != "fipy"
 
     def _predicted(self, state, name, t_new):
         """``state.<name>`` at ``t_new``, extrapolated through the last accepted states (the
@@ -731,6 +735,7 @@ class OperatorSplit:
         """
         fields_n = state.fields
         balance = _Balance(self.solvent, dt, fields_n["Jp"], rates, self.control.tol)
+        totals["coupled_steps"] = totals.get("coupled_steps", 0) + 1
         res, mu = self.mech.solve_coupled(state.mu if mu is None else mu, T_new, state.u if u is None else u,
                                           balance)
         totals["mechanics assembly"] += res.time_assembly

@@ -122,6 +122,8 @@ class SolventPort(Protocol):
 
     #: mesh-state cell volumes (2 pi r-weighted in r-z)
     cell_measure: np.ndarray
+    #: who solves the finite-volume system: "scipy" or "fipy" (the coupled Newton bypasses FiPy)
+    engine: str
 
     def balance(self, dt: float, mu: np.ndarray, Jp: np.ndarray, Jp_old: np.ndarray, J: np.ndarray,
                 Cinv_p: np.ndarray, rate: np.ndarray | None = None) -> np.ndarray:

@@ -81,9 +81,11 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "growth": (1.5, "largest step growth factor (BDF2: at most 2)"),
         "max_change": (0.25, "safety limit: largest change of mu (or T) in one step as a fraction of the "
                              "initial jump (with rtol = 0 the accuracy knob of implicit Euler)"),
-        "coupling": ("fixed-stress", '"fixed-stress" (transport and drained mechanics in turn, iterated to the '
-                                     'coupled fixed point) or "monolithic" (one Newton on displacement and mu '
-                                     'together: regular where the drained mechanics folds; see docs/accuracy.md)'),
+        "coupling": ("auto", '"monolithic" (one Newton on displacement and mu together: about half the linear '
+                             'solves, and regular where the drained mechanics folds), "fixed-stress" (transport '
+                             'and drained mechanics in turn, iterated to the same fixed point) or "auto" '
+                             '(monolithic, but fixed-stress when solver.transport_engine = "fipy", whose solves '
+                             'the coupled Newton would bypass); see docs/accuracy.md'),
         "iterations": (30, "fixed-stress iterations per step at most (1 = one-pass staggering)"),
         "tol": (1e-8, "coupled residual tolerance of the fixed-stress iterations"),
         "fs_anderson": (3, "Anderson acceleration depth of the fixed-stress loop on mu (0: plain loop); "
@@ -192,7 +194,7 @@ PHYSICS = ("mechanics", "diffusion", "heat")
 SCHEMES = ("bdf2", "euler")
 
 #: time.coupling choices
-COUPLINGS = ("fixed-stress", "monolithic")
+COUPLINGS = ("auto", "monolithic", "fixed-stress")
 CONTINUATIONS = ("parameter", "arclength")
 KINDS = ("3d", "plane_strain", "axisymmetric")
 SHAPES = ("box", "layer", "disk", "annulus", "file")

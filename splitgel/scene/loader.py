@@ -224,6 +224,10 @@ def _check_values(doc: dict) -> None:
         raise InputError(f"time.scheme must be one of {', '.join(SCHEMES)}, got {time['scheme']!r}")
     if time["coupling"] not in COUPLINGS:
         raise InputError(f"time.coupling must be one of {', '.join(COUPLINGS)}, got {time['coupling']!r}")
+    if time["coupling"] == "monolithic" and doc["solver"]["transport_engine"] == "fipy":
+        raise InputError('time.coupling = "monolithic" solves the solvent balance inside the coupled Newton, so '
+                         'FiPy would not run: use time.coupling = "auto" or "fixed-stress" with '
+                         'solver.transport_engine = "fipy"')
     if time["growth"] < 1.0:
         raise InputError(f"time.growth must be >= 1, got {time['growth']}")
     _positive(doc, "time", "fs_beta")
