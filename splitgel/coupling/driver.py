@@ -708,7 +708,7 @@ class OperatorSplit:
         raise _not_converged(c, r, resid, spinodal)
 
     def _monolithic_step(self) -> bool:
-        """Whether a solvent step is one coupled Newton (``time.coupling``; "auto": unless FiPy solves the transport)."""
+        """Whether a solvent step is one coupled Newton (``time.coupling``; "auto": unless FiPy solves)."""
         c = self.control
         if c.coupling == "fixed-stress" or self.mech.frozen or c.iterations == 1:
             return False

@@ -123,10 +123,11 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance: CellBalance,
     # The mass rows are solved times -dt, which makes the matrix nearly symmetric
     # ([[K, B], [B^T, -dt A]], with dt C = -B^T / (T/T_ref) where mu is cell-constant) and
     # its rows of one size; the norm weighs them so that a mass residual of tol (J' units)
-    # in every cell counts as much as r_tol
+    # in any one cell counts as much as r_tol: the stopping test then holds the balance to
+    # tol in every cell, as the split's does
     dt = float(balance.dt)
     volume = dt * balance.storage
-    weights = np.concatenate([np.ones(n), r_tol / (looseness * balance.tol * np.sqrt(m)) / volume])
+    weights = np.concatenate([np.ones(n), r_tol / (looseness * balance.tol) / volume])
     free_u = mech.free
     keep = sp.diags(free_u.astype(float))
     free = np.concatenate([free_u, np.ones(m, bool)])
