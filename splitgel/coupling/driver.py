@@ -708,11 +708,12 @@ class OperatorSplit:
         raise _not_converged(c, r, resid, spinodal)
 
     def _monolithic_step(self) -> bool:
-        """Whether a solvent step is one coupled Newton (``time.coupling``; "auto": unless FiPy solves)."""
+        """Whether a solvent step is one coupled Newton (``time.coupling``; "auto": unless FiPy solves the
+        transport or the mechanics solves iteratively)."""
         c = self.control
         if c.coupling == "fixed-stress" or self.mech.frozen or c.iterations == 1:
             return False
-        return c.coupling == "monolithic" or self.solvent.engine != "fipy"
+        return c.coupling == "monolithic" or (self.solvent.engine != "fipy" and self.mech.factorizes)
 
     def _predicted(self, state, name, t_new):
         """``state.<name>`` at ``t_new``, extrapolated through the last accepted states (the

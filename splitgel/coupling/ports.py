@@ -60,6 +60,8 @@ class MechanicsPort(Protocol):
 
     #: True for a stand-in that does not move (no mechanics in the scene): nothing to iterate with
     frozen: bool
+    #: its linear solves are direct factorisations ("auto" coupling takes the coupled Newton only then)
+    factorizes: bool
 
     def solve(self, mu: np.ndarray, T: np.ndarray, u0: np.ndarray, looseness: float = 1.0) -> MechanicsSolution:
         """The equilibrium from ``u0``; ``looseness`` >= 1 scales the tolerances (an inexact
@@ -157,6 +159,7 @@ class FrozenMechanics:
     """Stand-in for a scene without mechanics: the gel stays in its mesh state."""
 
     frozen = True
+    factorizes = False
 
     def __init__(self, ncells: int, dim: int, J0: float, Ibar0: float):
         self.ncells, self.dim, self.J0, self.Ibar0 = ncells, dim, J0, Ibar0

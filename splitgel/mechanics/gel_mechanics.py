@@ -158,6 +158,9 @@ class GelMechanics:
         self.linear_choice = {"requested": requested, "solver": self.solver_name, "reason": reason,
                               "dofs": int(self.ndofs)}
         log.info("mechanics linear solver: %s (%s)", self.solver_name, reason)
+        #: the linear solves are direct factorisations (the coupled Newton factorises too; above
+        #: the size where "auto" picks AMG the coupled matrix's fill would be what AMG avoids)
+        self.factorizes = self.solver_name in ("superlu", "superlu-colamd", "pardiso")
         # AMG's near-null space: rigid-body modes of the configuration of the tangent
         # being solved (set by solve()), evaluated when a hierarchy is built
         self._config = None

@@ -85,7 +85,9 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                              'solves, and regular where the drained mechanics folds), "fixed-stress" (transport '
                              'and drained mechanics in turn, iterated to the same fixed point) or "auto" '
                              '(monolithic, but fixed-stress when solver.transport_engine = "fipy", whose solves '
-                             'the coupled Newton would bypass); see docs/accuracy.md'),
+                             'the coupled Newton would bypass, or when the mechanics solves iteratively, '
+                             'solver.linear gmres-amg / cg-amg, whose scaling a coupled factorisation would '
+                             'lose); see docs/accuracy.md'),
         "iterations": (30, "fixed-stress iterations per step at most (1 = one-pass staggering)"),
         "tol": (1e-8, "coupled residual tolerance of the fixed-stress iterations"),
         "fs_anderson": (3, "Anderson acceleration depth of the fixed-stress loop on mu (0: plain loop); "
