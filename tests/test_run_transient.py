@@ -166,8 +166,9 @@ def test_both_processes_cube_same_on_both_transport_engines(tmp_path):
     hist = {}
     for engine in ("scipy", "fipy"):
         out = tmp_path / engine
+        # both on the split: the coupled Newton ("auto" on scipy) would bypass FiPy's solves
         assert run("cube_both.toml", out, "time.end=0.002", "output.xdmf=false", "output.figures=false",
-                   f'solver.transport_engine="{engine}"') == 0
+                   f'solver.transport_engine="{engine}"', 'time.coupling="fixed-stress"') == 0
         s = json.loads((out / "summary.json").read_text())
         assert s["resolved"]["solver"]["transport_engine"] == engine
         hist[engine] = read_history(out / "history.csv")

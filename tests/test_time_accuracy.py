@@ -19,8 +19,10 @@ from test_coupling_driver import GEL, J0, T_COLD, T_HOT, ToyHeat, cooled_gel
 
 def _control(**kw):
     """StepControl with the settings these tests were written for: fixed steps of implicit Euler
-    unless they ask otherwise (the library defaults are the scene defaults: BDF2 with error control)."""
-    base = {"scheme": "euler", "rtol": 0.0, "max_change": 0.05, "stop_tol": 0.0, "max_steps": 0}
+    and the fixed-stress split (the toy ports have no coupled solve) unless they ask otherwise
+    (the library defaults are the scene defaults: BDF2 with error control, the coupled Newton)."""
+    base = {"scheme": "euler", "rtol": 0.0, "max_change": 0.05, "stop_tol": 0.0, "max_steps": 0,
+            "coupling": "fixed-stress"}
     return StepControl(**{**base, **kw})
 
 # --- the formulas ------------------------------------------------------------------------

@@ -52,6 +52,10 @@ from .timestep import (
 log = logging.getLogger(__name__)
 
 
+#: a coupled step is accepted when its balance defect is below this share of its largest change of J'
+#: (and 1e-3 tol): beside the absolute tolerance, which a tiny step meets before it has moved
+COUPLED_LEDGER = 1e-6
+
 #: largest step growth after a step that needed more than half the fixed-stress iterations
 STRUGGLING_GROWTH = 1.1
 
@@ -752,6 +756,12 @@ class OperatorSplit:
         resid = self.solvent.balance(dt, mu, fields["Jp"], fields_n["Jp"], fields["J"], fields["Cinv_p"], rates)
         # the change of J' the accepted state has beyond what its balance books
         defect = resid * dt / self.solvent.cell_measure
+        worst = float(np.max(np.abs(defect)))
+        if worst > COUPLED_LEDGER * float(np.max(np.abs(fields["Jp"] - fields_n["Jp"]))) + 1e-3 * self.control.tol:
+            # met tol, but not small against the step's own change (tiny steps, or a damped Newton
+            # step where the limiter is not smooth): the ledger would carry a large share
+            raise StepFailed(f"coupled Newton left a balance defect of {worst:.3g} (J' units), large against "
+                             "the step's change", {"quantity": "mass residual", "cell": int(np.argmax(np.abs(defect)))})
         _spinodal(law.capacity(fields["J"], fields["Ibar"], T_new, self.gel), stats)
         stats.mass_residual = float(np.max(np.abs(defect)))
         stats.defect = defect

@@ -165,7 +165,7 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance: CellBalance,
     x0 = np.concatenate([mech.initial_guess(u0), np.asarray(mu0, float)])
     with np.errstate(invalid="ignore", divide="ignore"):
         res = newton(residual, tangent, None, x0, free, r_tol, looseness * mech.du_tol,
-                     mech.maxiter, cache=mech._coupled_cache, weights=weights)
+                     mech.maxiter, cache=mech._coupled_cache, weights=weights, min_iterations=1)
     x = res.u
     res.u = x[:n].copy()
     mech._count(res, None, None)

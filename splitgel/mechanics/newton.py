@@ -80,7 +80,7 @@ class FactorCache:
 
 
 def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_halvings=12, cache=None,
-           weights=None):
+           weights=None, min_iterations=0):
     """Solve ``residual(u) = 0``.
 
     Parameters
@@ -107,6 +107,10 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
         Per-dof weights of the residual norm (the tests and the line search measure
         ``||weights * r||``; the linear solves take ``r`` as it is): a system whose
         equations carry different units weighs them by their tolerances.
+    min_iterations : int
+        Iterations to take even when the start already meets the tolerance (0 or 1): a
+        start that meets an absolute tolerance only because the problem is small (the
+        coupled step at tiny dt) is not yet its solution.
 
     Returns
     -------
@@ -129,7 +133,7 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
     if not np.isfinite(rn):
         res.message = "residual is not finite at the initial guess"
         return res
-    if rn <= r_tol:
+    if rn <= r_tol and min_iterations == 0:
         res.converged, res.message = True, "initial guess satisfies the tolerance"
         return res
     fresh_needed = cache is None or cache.lu is None
