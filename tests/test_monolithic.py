@@ -126,3 +126,54 @@ def test_unknown_coupling_is_one_clear_line(tmp_path, capsys):
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "time.coupling" in err[0]
+
+
+def _cubic_system(n=40, seed=3):
+    """``R(x) = A x + x^3 - b`` (free dofs all but the first, held at 0), its Jacobian, and b."""
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(seed)
+    A = sp.diags([-np.ones(n - 1), 2.5 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1], format="csc")
+    b = rng.uniform(0.5, 1.5, n)
+    free = np.ones(n, bool)
+    free[0] = False
+
+    def residual(x):
+        r = A @ x + x ** 3 - b
+        r[~free] = 0.0
+        return r, None
+
+    def tangent(x):
+        K = (A + sp.diags(3 * x ** 2)).tolil()
+        K[0, :] = 0.0
+        K[:, 0] = 0.0
+        K[0, 0] = 1.0
+        return K.tocsc()
+
+    return residual, tangent, free
+
+
+def test_newton_weights_and_krylov_steps_with_a_kept_factor():
+    """The weighted norm sets what converged means; the Krylov step (GMRES on differences of the
+    residual, preconditioned by a stale factorisation) saves factorisations and reaches the same root."""
+    import scipy.sparse.linalg as spla
+
+    from splitgel.mechanics.newton import FactorCache, newton
+
+    residual, tangent, free = _cubic_system()
+    x0 = np.zeros(free.size)
+    exact = newton(residual, tangent, spla.spsolve, x0, free, 1e-13, 1e-13)
+    assert exact.converged
+    # a kept factorisation of the Jacobian at the start, far from the root
+    runs = {}
+    for krylov in (False, True):
+        cache = FactorCache(spla.splu, rate=0.1, krylov=krylov)
+        cache.lu = spla.splu(tangent(x0))
+        runs[krylov] = res = newton(residual, tangent, None, x0, free, 1e-13, 1e-13, cache=cache)
+        assert res.converged and np.allclose(res.u, exact.u, atol=1e-12)
+    assert runs[True].krylov_iterations > 0 and runs[True].factorizations < runs[False].factorizations
+    # weights: a residual that meets r_tol unweighted but not weighted x 1e6 needs more iterations
+    loose = newton(residual, tangent, spla.spsolve, x0, free, 1e-6, 1.0)
+    tight = newton(residual, tangent, spla.spsolve, x0, free, 1e-6, 1.0, weights=np.full(free.size, 1e6))
+    assert tight.iterations > loose.iterations
+    assert np.linalg.norm(residual(tight.u)[0]) <= 1e-12

@@ -539,7 +539,6 @@ class OperatorSplit:
                     # reconstruction (not smooth while the field is still uniform, right after the jump)
                     log.debug("t=%.6g: coupled Newton failed (%s); fixed-stress iterations instead", state.t, fail)
                     totals["coupled_fallbacks"] = totals.get("coupled_fallbacks", 0) + 1
-                    self.mech.forget_factorizations()
                     u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
             else:
                 u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)

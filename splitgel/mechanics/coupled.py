@@ -161,7 +161,7 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance: CellBalance,
         return sp.bmat([[K, B], [sp.diags(-dt * balance.storage) @ C, -dt * A]], format="csc")
 
     if mech._coupled_cache is None:
-        mech._coupled_cache = FactorCache(SymmetricLU, rate=KEPT_FACTOR_RATE)
+        mech._coupled_cache = FactorCache(SymmetricLU, rate=KEPT_FACTOR_RATE, krylov=True)
     x0 = np.concatenate([mech.initial_guess(u0), np.asarray(mu0, float)])
     with np.errstate(invalid="ignore", divide="ignore"):
         res = newton(residual, tangent, None, x0, free, r_tol, looseness * mech.du_tol,

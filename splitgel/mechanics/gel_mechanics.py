@@ -473,6 +473,7 @@ class GelMechanics:
             # kept factorisations (newton counts them) or a bare callable (a solve is a factorisation)
             delta = dict.fromkeys(STAT_KEYS, 0)
             delta["factorizations"] = res.factorizations
+            delta["krylov_iterations"] = res.krylov_iterations  # newton's own Krylov steps
         delta["linear_solves"] = res.linear_solves  # newton's count: kept-factor solves included
         res.krylov_iterations = delta["krylov_iterations"]
         for k in STAT_KEYS:

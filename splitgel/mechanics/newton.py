@@ -60,6 +60,47 @@ class NewtonResult:
         return {"assembly": self.time_assembly, "solve": self.time_solve}
 
 
+#: Krylov steps with a kept factorisation (FactorCache.krylov): GMRES's relative tolerance and
+#: iterations at most before a fresh factorisation is cheaper
+KRYLOV_RTOL = 1e-4
+KRYLOV_MAXITER = 12
+
+
+def _krylov_step(residual, u, r, lu, free):
+    """The Newton step ``J du = -r`` by GMRES, ``J v`` by differences of ``residual``, preconditioned
+    by the kept factorisation ``lu`` of an earlier Jacobian.  Returns ``(du, iterations)``."""
+    import scipy.sparse.linalg as spla
+
+    n = u.size
+    fixed = ~free
+    scale = 1.0 + float(np.max(np.abs(u)))
+    its = [0]
+
+    def matvec(v):
+        v = np.asarray(v).ravel()
+        vf = np.where(free, v, 0.0)
+        nv = float(np.linalg.norm(vf))
+        if nv == 0.0:
+            return v * fixed
+        h = 1e-7 * scale / nv
+        rp, bad = residual(u + h * vf)
+        if bad is not None:
+            raise ArithmeticError("inadmissible state in a Krylov product")
+        return (rp - r) / h + v * fixed
+
+    def precond(v):
+        its[0] += 1
+        return np.asarray(lu.solve(np.asarray(v).ravel())).ravel()
+
+    A = spla.LinearOperator((n, n), matvec=matvec, dtype=float)
+    M = spla.LinearOperator((n, n), matvec=precond, dtype=float)
+    du, info = spla.gmres(A, -r, M=M, rtol=KRYLOV_RTOL, atol=0.0, restart=KRYLOV_MAXITER,
+                          maxiter=1)
+    if info != 0:
+        raise ArithmeticError(f"GMRES did not converge in {KRYLOV_MAXITER} iterations")
+    return np.asarray(du).ravel(), its[0]
+
+
 class FactorCache:
     """A tangent factorisation kept between Newton solves (modified Newton).
 
@@ -69,10 +110,13 @@ class FactorCache:
     and the stopping test are those of full Newton, only the work changes.
     """
 
-    def __init__(self, factorize, rate=0.1):
+    def __init__(self, factorize, rate=0.1, krylov=False):
         # 0.1 rather than 0.25: on the 8^3 Q2 cube, 16 % fewer back-substitutions for one
         # factorisation more every ten steps (a back-substitution costs ~1/50 of a factorisation)
         self.factorize, self.rate = factorize, float(rate)
+        #: after a poor modified step, try the Newton step by GMRES with the kept factorisation
+        #: as preconditioner (differences of the residual for J v) before refactorising
+        self.krylov = bool(krylov)
         self.lu = None
 
     def clear(self):
@@ -140,40 +184,50 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
     it = 0
     while it < maxiter:
         if cache is not None and not fresh_needed:
-            # modified step with the kept factorisation: accept only a good contraction
-            t1 = time.perf_counter()
-            res.linear_solves += 1
-            try:
-                du = np.asarray(cache.lu.solve(-r)).ravel()
-                ok = bool(np.all(np.isfinite(du)))
-            except Exception:  # noqa: BLE001 - any trouble: refactorise
-                ok = False
-            t2 = time.perf_counter()
-            res.time_solve += t2 - t1
-            if ok:
+            # modified step with the kept factorisation: accept only a good contraction; then
+            # (cache.krylov) the Newton step by GMRES preconditioned with it, before refactorising
+            for krylov in (False, True) if cache.krylov else (False,):
+                t1 = time.perf_counter()
+                res.linear_solves += 1
+                try:
+                    if krylov:
+                        du, k = _krylov_step(residual, u, r, cache.lu, free)
+                        res.krylov_iterations += k
+                    else:
+                        du = np.asarray(cache.lu.solve(-r)).ravel()
+                    ok = bool(np.all(np.isfinite(du)))
+                except Exception:  # noqa: BLE001 - any trouble: refactorise
+                    ok = False
+                t2 = time.perf_counter()
+                res.time_solve += t2 - t1
+                if not ok:
+                    break
                 du[~free] = 0.0
                 trial = u + du
                 rt, bad = residual(trial)
                 res.time_assembly += time.perf_counter() - t2
                 rtn = norm(rt) if bad is None else np.inf
                 if bad is None and np.isfinite(rtn) and (rtn <= cache.rate * rn or rtn <= r_tol):
-                    it += 1
-                    res.iterations = it
-                    u, r, rn = trial, rt, rtn
-                    dn = float(np.max(np.abs(du))) if du.size else 0.0
-                    res.u = u
-                    res.residual_norms.append(rn)
-                    res.increment_norms.append(dn)
-                    # modified steps converge linearly at the observed rate rho, so what is
-                    # left of the error is about rho / (1 - rho) of the last increment
-                    # (a step accepted for being below r_tol without contracting: full Newton's test)
-                    rho = rn / res.residual_norms[-2] if res.residual_norms[-2] > 0 else 0.0
-                    left = dn * rho / (1.0 - rho) if rho < 0.5 else dn
-                    if rn <= r_tol and left <= du_tol:
-                        res.converged = True
-                        res.message = f"converged in {it} iterations ({res.factorizations} factorisations)"
-                        return res
-                    continue
+                    break
+                ok = False
+            if ok:
+                it += 1
+                res.iterations = it
+                u, r, rn = trial, rt, rtn
+                dn = float(np.max(np.abs(du))) if du.size else 0.0
+                res.u = u
+                res.residual_norms.append(rn)
+                res.increment_norms.append(dn)
+                # modified steps converge linearly at the observed rate rho, so what is
+                # left of the error is about rho / (1 - rho) of the last increment
+                # (a step accepted for being below r_tol without contracting: full Newton's test)
+                rho = rn / res.residual_norms[-2] if res.residual_norms[-2] > 0 else 0.0
+                left = dn * rho / (1.0 - rho) if rho < 0.5 else dn
+                if rn <= r_tol and left <= du_tol:
+                    res.converged = True
+                    res.message = f"converged in {it} iterations ({res.factorizations} factorisations)"
+                    return res
+                continue
             fresh_needed = True
             continue
         it += 1
