@@ -41,9 +41,11 @@ __all__ = ["InputError", "NumericalFailure", "Run", "Scene", "State", "load_scen
 class Scene(dict):
     """A resolved scene: every key, layered over the defaults and validated.
 
-    It is the nested dict the runners use (``scene["material"]["Nv"]``), and it
-    remembers where it came from (:attr:`source`), so that a run started from Python
-    checkpoints the same record as ``splitgel run`` and can be resumed by either.
+    It is the nested dict of the scene file's tables, one entry per section (the
+    record a run saves, and what dotted-key overrides act on), and it remembers where it
+    came from (:attr:`source`), so that a run started from Python checkpoints the same
+    record as ``splitgel run`` and can be resumed by either.  What a run reads of it is
+    :attr:`setup`, the scene built once into typed objects (``scene.setup.material.Nv``).
     Build one with :func:`load_scene`; :func:`run` and :func:`simulate` also take a
     path or a plain dict of sections (layered over the defaults).
 
@@ -68,6 +70,24 @@ class Scene(dict):
     def name(self) -> str:
         """``scene.name``."""
         return self["scene"]["name"]
+
+    @property
+    def setup(self):
+        """The scene built into typed objects: a :class:`splitgel.run.model.RunSetup`.
+
+        Its tables are frozen dataclasses (``setup.time.dt0``, ``setup.mesh.cells``), with
+        what a run derives from them (the gel, the initial stretches ``F0``, the bath's
+        jump, the boundary conditions, the probe points, the time stepping).  Built afresh
+        from the dict at each access (a few milliseconds): keep the result.
+
+        Raises
+        ------
+        InputError
+            A bath with no equilibrium, or an initial state with no single stable one.
+        """
+        from .run.setup import build_setup
+
+        return build_setup(self)
 
     def __reduce__(self):
         # pickling (e.g. to a worker process) keeps the source record, not only the dict
@@ -131,7 +151,7 @@ def load_scene(path, overrides=None) -> Scene:
     Examples
     --------
     >>> scene = load_scene("studies/free_swelling.toml", {"material.Nv": 0.005})
-    >>> scene["material"]["Nv"]
+    >>> scene.setup.material.Nv
     0.005
     """
     from .scene.loader import read_scene_text, resolve_text
@@ -139,7 +159,13 @@ def load_scene(path, overrides=None) -> Scene:
     path = Path(path)
     sets = _override_strings(overrides)
     text = read_scene_text(path)
-    return Scene(resolve_text(text, path, sets), {"text": text, "path": str(path.resolve()), "overrides": sets})
+    return _built(Scene(resolve_text(text, path, sets), {"text": text, "path": str(path.resolve()), "overrides": sets}))
+
+
+def _built(scene: Scene) -> Scene:
+    """``scene``, once its setup builds: input only the build can judge (a bath's equilibrium) fails here."""
+    scene.setup  # noqa: B018 - built for its InputError
+    return scene
 
 
 def _as_scene(scene, overrides=None) -> Scene:
@@ -153,15 +179,15 @@ def _as_scene(scene, overrides=None) -> Scene:
             from .scene.loader import resolve_text
 
             all_sets = [*scene.source.get("overrides", []), *sets]
-            return Scene(resolve_text(scene.source["text"], scene.source["path"], all_sets),
-                         {**scene.source, "overrides": all_sets})
+            return _built(Scene(resolve_text(scene.source["text"], scene.source["path"], all_sets),
+                                {**scene.source, "overrides": all_sets}))
     if isinstance(scene, (str, os.PathLike)):
         return load_scene(scene, sets)
     if isinstance(scene, Mapping):
         from .scene.loader import resolve
 
         # a resolved scene resolves to itself, so a Scene or a plain dict of a few sections both work
-        return Scene(resolve(dict(scene), sets), {"overrides": sets})
+        return _built(Scene(resolve(dict(scene), sets), {"overrides": sets}))
     raise InputError(f"a scene is a Scene, a path to a TOML file or a dict of sections, not {type(scene).__name__}")
 
 
@@ -498,41 +524,41 @@ def simulate(scene, out=None, *, overrides=None, resume: bool = False, overwrite
         raise InputError("resume and overwrite apply to a run folder: give out=")
     if resume and overwrite:
         raise InputError("resume and overwrite contradict each other: give one")
-    check_scene_size(scene)
-    static = scene["scene"]["physics"] == ["mechanics"]
-    if static and resume:
+    setup = scene.setup
+    check_scene_size(setup)
+    if setup.static and resume:
         raise InputError("resume applies to transient scenes; a static sweep is rerun from its start")
     if out is None:
-        return _static_states(scene) if static else _transient_states(scene)
-    return _written_states(scene, Path(out), static, resume, overwrite)
+        return _static_states(setup) if setup.static else _transient_states(setup)
+    return _written_states(scene, setup, Path(out), resume, overwrite)
 
 
-def _transient_states(scene):
+def _transient_states(setup):
     from .run.transient import TransientRun
 
-    tr = TransientRun(scene)
+    tr = TransientRun(setup)
     for t, s in tr.split.run(tr.initial_state()):
         yield float(t), _transient_state(tr, s)
 
 
-def _static_states(scene):
+def _static_states(setup):
     from .run.static import static_points
 
-    for i, point in enumerate(static_points(scene)):
+    for i, point in enumerate(static_points(setup)):
         yield 0.0, _static_state(point["mech"], i, point)
 
 
-def _written_states(scene, out, static, resume, overwrite):
+def _written_states(scene, setup, out, resume, overwrite):
     from .run.folder import RunFolder
     from .run.progress import Progress
 
     # no progress line: the caller's own loop body runs between the steps
     progress = Progress(enabled=False)
     with RunFolder(out, kind="run", resume=resume, overwrite=overwrite):
-        if static:
+        if setup.static:
             from .run.static import iter_static
 
-            gen = iter_static(scene, out, progress, reraise=True)
+            gen = iter_static(setup, out, progress, reraise=True)
             try:
                 for i, point in enumerate(gen):
                     yield 0.0, _static_state(point["mech"], i, point)
@@ -542,7 +568,7 @@ def _written_states(scene, out, static, resume, overwrite):
             from .run.transient import iter_transient
 
             # no SIGINT handler: it would stay installed while the caller's code runs
-            gen = iter_transient(scene, out, progress, resume=resume, source=scene.source,
+            gen = iter_transient(setup, out, progress, resume=resume, source=scene.source,
                                  handle_sigint=False, reraise=True)
             try:
                 for tr, s in gen:

@@ -73,12 +73,14 @@ def read_data(path) -> tuple[np.ndarray, np.ndarray, str]:
     return t, v, cols[0]
 
 
-def _get(scene: dict, key: str):
+def _get(setup, key: str):
+    """The value of the dotted scene key ``key`` in the typed setup (``material.Nv``: ``setup.material.Nv``)."""
+    from .scene.defaults import DEFAULTS
+
     sec, _, name = key.partition(".")
-    try:
-        return scene[sec][name]
-    except KeyError:
-        raise InputError(f"--param {key}: no such scene key") from None
+    if name not in DEFAULTS.get(sec, {}):
+        raise InputError(f"--param {key}: no such scene key")
+    return getattr(setup.table(sec), name)
 
 
 class _Model:
@@ -96,11 +98,12 @@ class _Model:
         # the runs' outputs that a fit reads are history.csv and summary.json
         self.common += ["output.xdmf=false", "output.figures=false"]
         self.scene = load_scene(scene_path, self.common)
+        self.setup = setup = self.scene.setup
         self.source = {"text": self.scene.source["text"], "path": self.scene.source["path"]}
-        self.L = float(self.scene["scene"]["length_m"])
-        self.D_scene = float(self.scene["material"]["D"])
+        self.L = float(setup.scene.length_m)
+        self.D_scene = float(setup.material.D)
         #: D only rescales time (method 1: no heat)
-        self.D_free = "material.D" in self.params and "heat" not in self.scene["scene"]["physics"]
+        self.D_free = "material.D" in self.params and not setup.has_heat
         self.folder, self.client, self.scheduler, self.workers = Path(folder), client, scheduler, workers
         self.runs = 0
         self._curves = {}  # case name -> (tbar, values, at equilibrium)
@@ -202,7 +205,7 @@ def fit(scene_path, data, params, out, *, common=None, client=None, scheduler=No
         model = _Model(scene_path, params, t, column, list(common or []), out / "runs", cl, None, None)
         p0 = {}
         for k in params:
-            v = _get(model.scene, k)
+            v = _get(model.setup, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
                 raise InputError(f"--param {k}: a fitted parameter needs a positive number, the scene has {v!r}")
             p0[k] = float(v)

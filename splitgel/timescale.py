@@ -65,21 +65,22 @@ def _compare(out, cells, order, tol, extra, quiet) -> dict:
     from .equilibrium import free_swelling
     from .run import run_scene
     from .run.figures import read_history
-    from .scene import gel_of
+    from .run.setup import build_setup
 
     out = Path(out)
     rows, histories = [], {}
     for label, name in RUNS:
         scene = embedded_scene(name, [f"mesh.cells={list(cells)}", f"mesh.order={order}", *extra])
-        gel = gel_of(scene)
-        s0 = free_swelling(gel, scene["initial"]["mu"]).state(scene["initial"]["T"]).stretch
-        s_inf = free_swelling(gel, scene["bath"]["mu"]).state(scene["bath"]["T"]).stretch
+        setup = build_setup(scene)
+        gel = setup.gel
+        s0 = free_swelling(gel, setup.initial.mu).state(setup.initial.T).stretch
+        s_inf = free_swelling(gel, setup.bath.mu).state(setup.bath.T).stretch
         log.info("timescale: %s", label)
-        summary = run_scene(scene, out / name.removesuffix(".toml"), quiet=quiet)
+        summary = run_scene(setup, out / name.removesuffix(".toml"), quiet=quiet)
         h = read_history(out / name.removesuffix(".toml") / "history.csv")
         histories[label] = h
         t_sw = swelling_time(h["tbar"], h["D.stretch"], s0, s_inf, tol)
-        scale = scene["scene"]["length_m"] ** 2 / gel.D
+        scale = setup.time_scale_s
         rows.append({"run": label, "status": summary["status"], "t_swell_tbar": t_sw,
                      "t_swell_s": None if t_sw is None else t_sw * scale,
                      "D_final_stretch": float(h["D.stretch"][-1]), "analytic_stretch": s_inf,

@@ -158,11 +158,11 @@ def test_memory_limit_is_the_smaller_of_total_and_address_space(monkeypatch):
 
     from splitgel.run import setup
 
-    total = setup.memory_limit_bytes({"solver": {"memory_limit_gb": 0.0}})
+    total = setup.memory_limit_bytes(0.0)
     assert total > 0
     monkeypatch.setattr(resource, "getrlimit", lambda what: (2 * 1024**3, resource.RLIM_INFINITY))
-    assert setup.memory_limit_bytes({"solver": {"memory_limit_gb": 0.0}}) == min(total, 2 * 1024**3)
-    assert setup.memory_limit_bytes({"solver": {"memory_limit_gb": 3.0}}) == 3 * 1024**3
+    assert setup.memory_limit_bytes(0.0) == min(total, 2 * 1024**3)
+    assert setup.memory_limit_bytes(3.0) == 3 * 1024**3
 
 
 def _write_mesh(path, points, cells):

@@ -84,7 +84,7 @@ def main(args) -> int:
             raise InputError("a scene file is needed (it may be left out only with --out DIR --resume)")
         scene = load_scene(Path(args.scene), args.overrides)
         # scene.name comes from a file: one harmless path component under runs/, never a path
-        out = Path(args.out) if args.out else Path("runs") / safe_name(scene["scene"]["name"])
+        out = Path(args.out) if args.out else Path("runs") / safe_name(scene.name)
         if args.resume:
             scene = Scene(*_resume_scene(args, out))
     summary = run(scene, out, resume=args.resume, quiet=args.quiet, overwrite=args.overwrite).summary

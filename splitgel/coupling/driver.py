@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -94,14 +94,6 @@ class StepControl:
     #: drop kept factorisations before every step that starts at a multiple of this (0: never);
     #: a runner sets its checkpoint interval, so that a resumed run repeats the original exactly
     refresh_every: int = 0
-
-    @classmethod
-    def from_scene(cls, scene: dict) -> StepControl:
-        """The settings of a resolved scene: its ``[time]`` table, and ``output.checkpoint_every``
-        as ``refresh_every``."""
-        t = scene["time"]
-        names = {f.name for f in fields(cls)} - {"t_end", "refresh_every"}
-        return cls(t_end=t["end"], refresh_every=scene["output"]["checkpoint_every"], **{k: t[k] for k in names})
 
 
 @dataclass

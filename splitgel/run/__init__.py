@@ -10,21 +10,20 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import InputError, NumericalFailure
 
 log = logging.getLogger(__name__)
 
 
-def run_scene(scene: dict, out, resume: bool = False, quiet: bool = False, overwrite: bool = False,
+def run_scene(scene, out, resume: bool = False, quiet: bool = False, overwrite: bool = False,
               source: dict | None = None) -> dict:
     """Run ``scene`` into the folder ``out``; return the summary (also in summary.json).
 
     Parameters
     ----------
-    scene : dict
-        The resolved scene.
+    scene : dict or RunSetup
+        The resolved scene (a :class:`splitgel.Scene` or a plain dict), or its
+        :class:`~splitgel.run.model.RunSetup`.
     out : path
         The run folder.  It is locked for the run's lifetime; a non-empty folder is
         refused unless ``resume`` (its checkpoint must be of this very scene) or
@@ -46,21 +45,23 @@ def run_scene(scene: dict, out, resume: bool = False, quiet: bool = False, overw
     """
     from .folder import RunFolder
     from .progress import Progress
+    from .setup import as_setup
 
     if resume and overwrite:
         raise InputError("--resume and --overwrite contradict each other: give one")
-    check_scene_size(scene)
+    # built once, before the folder is touched: a scene refused here leaves nothing behind
+    setup = as_setup(scene)
+    check_scene_size(setup)
     progress = Progress(enabled=False if quiet else None)
-    physics = scene["scene"]["physics"]
     with RunFolder(out, kind="run", resume=resume, overwrite=overwrite):
         try:
-            if physics == ["mechanics"]:
+            if setup.static:
                 from .static import run_static
 
-                return run_static(scene, Path(out), progress, resume=resume)
+                return run_static(setup, Path(out), progress, resume=resume)
             from .transient import run_transient
 
-            return run_transient(scene, Path(out), progress, resume=resume, source=source)
+            return run_transient(setup, Path(out), progress, resume=resume, source=source)
         except NumericalFailure as exc:
             # the build or the first solve failed before the runner had a summary to write:
             # the folder still says how the run ended (while it is locked, so no one else writes)
@@ -68,17 +69,16 @@ def run_scene(scene: dict, out, resume: bool = False, quiet: bool = False, overw
 
             progress.done()
             log.info("run failed before its first step: %s", exc)
-            return RunDirectory(out, scene).write_summary("failed", str(exc), 0, {}, {}, where=exc.where)
+            return RunDirectory(out, setup).write_summary("failed", str(exc), 0, {}, {}, where=exc.where)
 
 
-def check_scene_size(scene: dict) -> None:
+def check_scene_size(scene) -> None:
     """Refuse (InputError) a built mesh whose expected memory is above the machine's limit.
 
     Called before a run folder is created, so that nothing is allocated or written for a
     scene that cannot fit.  Meshes read from files are checked when they are read.
+    ``scene``: a :class:`~splitgel.run.model.RunSetup` or a resolved scene.
     """
-    if scene["mesh"]["shape"] != "file":
-        from .setup import check_size
+    from .setup import check_built_size
 
-        cells = [float(c) for c in scene["mesh"]["cells"]]
-        check_size(scene, float(np.prod(cells)), float(np.prod([c + 1 for c in cells])))
+    check_built_size(scene)

@@ -47,8 +47,9 @@ class RunDirectory:
     ----------
     out : path
         The folder (created).
-    scene : dict
-        The resolved scene, saved in summary.json.
+    scene : RunSetup or dict
+        The run's setup (its resolved scene is saved), or the resolved scene itself: the
+        record in summary.json and the checkpoint.
     resume : bool
         Continue an earlier run in ``out`` from its checkpoint: history rows past
         the checkpoint are dropped, the rest kept.
@@ -57,13 +58,16 @@ class RunDirectory:
     def __init__(self, out, scene: dict, resume: bool = False, source: dict | None = None):
         from . import checkpoint
         from .folder import ensure_folder
+        from .model import RunSetup
 
         self.path = Path(out)
-        self.scene = scene
+        #: the resolved scene: the record this directory keeps (the runners read the typed setup)
+        self.scene = scene = scene.resolved if isinstance(scene, RunSetup) else scene
+        mesh_file = _mesh_file(scene)
         # what the checkpoint records of the problem: the scene file's text and path, the
         # --set overrides, and the resolved scene that a resume must reproduce exactly
         self.source = {"text": None, "path": None, "overrides": [], **(source or {}),
-                       "resolved": checkpoint.json_safe(scene), "mesh_file_sha256": _mesh_digest(scene)}
+                       "resolved": checkpoint.json_safe(scene), "mesh_file_sha256": _mesh_digest(mesh_file)}
         self.t_start = time.perf_counter()
         self.timings = {"transport": 0.0, "mechanics assembly": 0.0, "mechanics solve": 0.0, "other": 0.0}
         self._history = None
@@ -80,7 +84,7 @@ class RunDirectory:
                                  "stored run, or use --overwrite to start afresh")
             stored_mesh = manifest["scene"].get("mesh_file_sha256")
             if stored_mesh != self.source["mesh_file_sha256"]:
-                raise InputError(f"--resume: the mesh file {scene['mesh']['file']} is not the one the run in "
+                raise InputError(f"--resume: the mesh file {mesh_file} is not the one the run in "
                                  f"{self.path} started from (its content changed); use --overwrite to start afresh")
             self.checkpoint_meta, self._checkpoint_arrays = manifest["meta"], arrays
             # the stored problem, so that a resumed run checkpoints the same source again
@@ -182,15 +186,20 @@ class RunDirectory:
             self._history = None
 
 
-def _mesh_digest(scene: dict) -> str | None:
-    """SHA-256 of the scene's mesh file (None for a built mesh or an unreadable file)."""
+def _mesh_file(record: dict) -> str | None:
+    """The mesh file a resolved scene reads (None for a built mesh): the record's ``mesh`` table."""
+    m = record.get("mesh", {})
+    return (m.get("file") or None) if m.get("shape") == "file" else None
+
+
+def _mesh_digest(path) -> str | None:
+    """SHA-256 of the mesh file at ``path`` (None for none or an unreadable file)."""
     import hashlib
 
-    m = scene.get("mesh", {})
-    if m.get("shape") != "file" or not m.get("file"):
+    if not path:
         return None
     try:
-        return hashlib.sha256(Path(m["file"]).read_bytes()).hexdigest()
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
     except OSError:
         return None
 

@@ -17,8 +17,8 @@ def read_history(path) -> dict:
     return {k: np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows]) for k in rows[0]}
 
 
-def history_figure(rd) -> None:
-    """figures/history.png: probe stretch (and T, mu where solved) against tbar."""
+def history_figure(rd, title: str) -> None:
+    """figures/history.png: probe stretch (and T, mu where solved) against tbar, titled ``title`` (scene.name)."""
     # the object API on an Agg canvas: never pyplot, so the caller's backend is left alone
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -44,6 +44,6 @@ def history_figure(rd) -> None:
         if len(keys) > 1:
             ax.legend(fontsize=8)
     axes[-1, 0].set_xlabel("tbar = D t / L^2")
-    axes[0, 0].set_title(rd.scene["scene"]["name"])
+    axes[0, 0].set_title(title)
     fig.tight_layout()
     fig.savefig(rd.path / "figures" / "history.png", dpi=110)

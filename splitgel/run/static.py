@@ -7,42 +7,28 @@ import logging
 import numpy as np
 
 from ..errors import InputError
-from ..scene import gel_of
 from .directory import RunDirectory
 from .frames import FieldWriter
 from .probes import Probes
-from .setup import build_mesh, initial_stretches, mechanics_bcs, probe_points
+from .setup import as_setup, build_mechanics, build_mesh, probe_points
 
 log = logging.getLogger(__name__)
 
 
-def build_mechanics(scene, mesh, gel, F0, reuse_factorization=False):
-    """The scene's GelMechanics; ``reuse_factorization`` (modified Newton) for transient runs."""
-    from ..mechanics import GelMechanics
+def build_static(scene) -> dict:
+    """What a static scene builds: ``mesh``, ``F0``, probe ``points``, ``mech``, ``probes``.
 
-    sv = scene["solver"]
-    ct = scene.get("contact", {})
-    contact = ({"faces": ct["faces"], "penalty": ct["penalty"], "depth": ct["depth"] or None,
-                "relax": ct["relax"]}
-               if ct.get("faces") else None)
-    return GelMechanics(mesh, gel, F0=F0, kind=scene["scene"]["kind"], order=scene["mesh"]["order"],
-                        bcs=mechanics_bcs(scene), T_ref=scene["initial"]["T"], solver=sv["linear"],
-                        rtol=sv["newton_rtol"], maxiter=sv["newton_maxit"], reuse_factorization=reuse_factorization,
-                        contact=contact, snap=sv["snap"])
+    ``scene``: a :class:`~splitgel.run.model.RunSetup` or a resolved scene.
+    """
+    setup = as_setup(scene)
+    mesh = build_mesh(setup)
+    points = probe_points(setup, mesh)
+    mech = build_mechanics(setup, mesh)
+    return {"mesh": mesh, "F0": setup.F0, "points": points, "mech": mech,
+            "probes": Probes(points, mesh, mech, (), setup.scene.kind)}
 
 
-def build_static(scene: dict) -> dict:
-    """What a static scene builds: ``mesh``, ``F0``, probe ``points``, ``mech``, ``probes``."""
-    gel = gel_of(scene)
-    mesh = build_mesh(scene)
-    F0 = initial_stretches(scene, gel)
-    points = probe_points(scene, mesh)
-    mech = build_mechanics(scene, mesh, gel, F0)
-    return {"mesh": mesh, "F0": F0, "points": points, "mech": mech,
-            "probes": Probes(points, mesh, mech, (), scene["scene"]["kind"])}
-
-
-def static_points(scene: dict, built: dict | None = None):
+def static_points(scene, built: dict | None = None):
     """Build a static scene and follow its load path; yield one point per converged load value.
 
     Each point is a dict: ``value`` (the load value), ``param`` (``"T"`` or ``"mu"``),
@@ -67,25 +53,26 @@ def static_points(scene: dict, built: dict | None = None):
     """
     from ..mechanics import ContinuationStopped
 
-    built = built or build_static(scene)
+    setup = as_setup(scene)
+    built = built or build_static(setup)
     mech, probe_at, points = built["mech"], built["probes"], built["points"]
-    param = "T" if scene["load"]["T"] else "mu"
-    T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
-    arc = scene["load"]["continuation"] == "arclength"
-    path = scene["load"][param]
+    param = setup.load_param
+    T0, mu0 = setup.initial.T, setup.initial.mu
+    arc = setup.arclength
+    path = setup.load_path
     direction = 1.0 if not path or path[-1] >= (T0 if param == "T" else mu0) else -1.0
     monitor = built.get("stability")
-    if monitor is None and scene["stability"]["monitor"]:
+    st = setup.stability
+    if monitor is None and st.monitor:
         from ..mechanics.stability import StabilityMonitor
 
-        st = scene["stability"]
-        monitor = built["stability"] = StabilityMonitor(mech, every=st["every"], modes=st["modes"])
-    stop_on_loss = monitor is not None and scene["stability"]["on_loss"] == "stop"
-    perturb = monitor is not None and scene["stability"]["on_loss"] == "perturb"
+        monitor = built["stability"] = StabilityMonitor(mech, every=st.every, modes=st.modes)
+    stop_on_loss = monitor is not None and st.on_loss == "stop"
+    perturb = monitor is not None and st.on_loss == "perturb"
     switches = built.setdefault("perturbations", [])
     restart = []  # (value, u) of a switched state: the path generator goes on from there
     try:
-        for value, res, extra in (_arclength_path if arc else _parameter_path)(scene, mech, param, restart):
+        for value, res, extra in (_arclength_path if arc else _parameter_path)(setup, mech, param, restart):
             T = value if param == "T" else T0
             mu = value if param == "mu" else mu0
             fields = mech.cell_fields(res.u, mu, T)
@@ -108,7 +95,7 @@ def static_points(scene: dict, built: dict | None = None):
                     new = [e for e in monitor.losses[n_losses:] if e["event"] == "loss"]
                     row["stability.perturbed"] = 0
                     if new and not switches and not new[0]["kind"].startswith("limit point"):
-                        res, rec = _switch_branch(scene, built, res, mu, T, value, new[0])
+                        res, rec = _switch_branch(setup, built, res, mu, T, value, new[0])
                         switches.append(rec)
                         if rec["switched"]:
                             fields = mech.cell_fields(res.u, mu, T)
@@ -137,7 +124,7 @@ def static_points(scene: dict, built: dict | None = None):
         raise
 
 
-def _parameter_path(scene, mech, param, restart=None):
+def _parameter_path(setup, mech, param, restart=None):
     """Today's stepping through the listed load values: ``(value, NewtonResult, {})``.
 
     ``restart``: a list the consumer may fill with ``(value, u, extra)`` after a point (a
@@ -146,8 +133,8 @@ def _parameter_path(scene, mech, param, restart=None):
     """
     from ..mechanics import sweep
 
-    T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
-    targets = list(scene["load"][param])
+    T0, mu0 = setup.initial.T, setup.initial.mu
+    targets = list(setup.load_path)
     start, u0, done = (T0 if param == "T" else mu0), None, 0
     while done < len(targets):
         for value, res in sweep(mech, targets[done:], param=param, mu=mu0, T=T0, start=start, u0=u0):
@@ -160,7 +147,7 @@ def _parameter_path(scene, mech, param, restart=None):
             return
 
 
-def _arclength_path(scene, mech, param, restart=None):
+def _arclength_path(setup, mech, param, restart=None):
     """Pseudo-arc-length from ``load.<param>[0]`` to ``load.<param>[1]``: ``(value, NewtonResult, extra)``.
 
     ``extra`` holds ``arclength``, ``dparam_ds`` and ``kind`` (``"start"``, ``"point"``,
@@ -172,9 +159,9 @@ def _arclength_path(scene, mech, param, restart=None):
     from ..mechanics import sweep
     from ..mechanics.arclength import arclength_path
 
-    ld = scene["load"]
-    T0, mu0 = scene["initial"]["T"], scene["initial"]["mu"]
-    start, end = ld[param]
+    ld = setup.load
+    T0, mu0 = setup.initial.T, setup.initial.mu
+    start, end = setup.load_path
     here = T0 if param == "T" else mu0
     u0 = None
     if start != here:
@@ -182,8 +169,8 @@ def _arclength_path(scene, mech, param, restart=None):
             u0 = res.u
     s0, first = 0.0, True
     while True:
-        for p in arclength_path(mech, start, end, param=param, mu=mu0, T=T0, u0=u0, ds0=ld["ds0"],
-                                ds_min=ld["ds_min"], ds_max=ld["ds_max"], max_steps=ld["max_steps"]):
+        for p in arclength_path(mech, start, end, param=param, mu=mu0, T=T0, u0=u0, ds0=ld.ds0,
+                                ds_min=ld.ds_min, ds_max=ld.ds_max, max_steps=ld.max_steps):
             if p.kind == "start" and not first:
                 continue  # the switched state, already yielded
             yield p.value, p.result, {"arclength": s0 + p.arclength, "dparam_ds": p.dparam_ds, "kind": p.kind}
@@ -195,7 +182,7 @@ def _arclength_path(scene, mech, param, restart=None):
             return
 
 
-def _switch_branch(scene, built, res, mu, T, value, loss):
+def _switch_branch(setup, built, res, mu, T, value, loss):
     """``stability.on_loss = "perturb"``: leave the unstable state ``res.u`` along the critical mode.
 
     ``u + a phi`` (``phi`` the monitor's mode of lambda_min, largest component 1; ``a`` =
@@ -213,8 +200,8 @@ def _switch_branch(scene, built, res, mu, T, value, loss):
     from ..mechanics.stability import lowest_eigenvalues
 
     mech, mon = built["mech"], built["stability"]
-    param = "T" if scene["load"]["T"] else "mu"
-    amp = scene["stability"]["perturb_amplitude"] or default_amplitude(built["mesh"])
+    param = setup.load_param
+    amp = setup.stability.perturb_amplitude or default_amplitude(built["mesh"])
     rec = {param: float(value), "amplitude": float(amp), "loss": loss, "lambda_min_before": mon.last[0],
            "negative_before": mon.negative, "switched": False}
     # the eigensolver's sign of the mode is arbitrary (a random Lanczos start) and +phi, -phi may lead
@@ -240,7 +227,7 @@ def _switch_branch(scene, built, res, mu, T, value, loss):
     return new, rec
 
 
-def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
+def run_static(scene, out, progress, resume: bool = False) -> dict:
     """Run the static ``scene`` into ``out``; return the summary (see :func:`iter_static`)."""
     gen = iter_static(scene, out, progress, resume=resume)
     while True:
@@ -250,7 +237,7 @@ def run_static(scene: dict, out, progress, resume: bool = False) -> dict:
             return done.value
 
 
-def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool = False):
+def iter_static(scene, out, progress, resume: bool = False, reraise: bool = False):
     """Run the static ``scene`` into ``out``, yielding each point of :func:`static_points` once written.
 
     The generator returns the summary (also in summary.json).  A caller that stops
@@ -261,17 +248,18 @@ def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool 
 
     if resume:
         raise InputError("--resume applies to transient scenes; a static sweep is rerun from its start")
-    built = build_static(scene)
-    rd = RunDirectory(out, scene)
-    writer = FieldWriter(rd, built["mesh"], built["mech"]) if scene["output"]["xdmf"] else None
-    param = "T" if scene["load"]["T"] else "mu"
-    targets = scene["load"][param]
+    setup = as_setup(scene)
+    built = build_static(setup)
+    rd = RunDirectory(out, setup)
+    writer = FieldWriter(rd, built["mesh"], built["mech"]) if setup.output.xdmf else None
+    param = setup.load_param
+    targets = setup.load_path
     steps, final, probes, status, message = 0, {}, {}, "ok", "done"
     stopped_at, ended = None, None
     newton_its, folds = [], []
-    arc = scene["load"]["continuation"] == "arclength"
+    arc = setup.arclength
     try:
-        for point in static_points(scene, built):
+        for point in static_points(setup, built):
             res, row, value = point["result"], point["row"], point["value"]
             rd.timings["mechanics assembly"] += res.time_assembly
             rd.timings["mechanics solve"] += res.time_solve
@@ -315,18 +303,18 @@ def iter_static(scene: dict, out, progress, resume: bool = False, reraise: bool 
     extra = {"folds": folds} if arc else {}
     if built.get("stability") is not None:
         extra["stability"] = {"losses": built["stability"].losses}
-        if scene["stability"]["on_loss"] == "perturb":
+        if setup.stability.on_loss == "perturb":
             extra["stability"]["perturbations"] = [
                 {k: v for k, v in p.items()} for p in built.get("perturbations", [])]
     summary = rd.write_summary(status, message, steps, final, probes,
                                newton_iterations=newton_its, F0=list(built["F0"]), stopped_at=stopped_at, **extra)
-    _figure(rd, param, stopped_at)
+    _figure(rd, setup, param, stopped_at)
     if reraise and ended is not None:
         raise ended
     return summary
 
 
-def _figure(rd, param, stopped_at=None):
+def _figure(rd, setup, param, stopped_at=None):
     """figures/path.png: J_mean along the FEM path, over the analytic curve where one applies.
 
     With ``initial.stretch = "free"``, ``"uniaxial"`` or ``"layer"`` the scene is meant to
@@ -335,22 +323,21 @@ def _figure(rd, param, stopped_at=None):
     """
     from ..equilibrium import free_swelling, layer, uniaxial
     from ..equilibrium.plot import draw, new_figure, save
-    from ..scene import gel_of
     from .figures import read_history
 
-    if not rd.scene["output"]["figures"] or not (rd.path / "history.csv").exists():
+    if not setup.output.figures or not (rd.path / "history.csv").exists():
         return  # a run that failed before its first point has nothing to draw
     h = read_history(rd.path / "history.csv")
     if not h:
         return
     fig, ax = new_figure((5.5, 4.2))
-    ini = rd.scene["initial"]
-    kind = ini["stretch"] if isinstance(ini["stretch"], str) else None
+    ini = setup.initial
+    kind = ini.stretch if isinstance(ini.stretch, str) else None
     if param == "T" and kind is not None:
-        gel = gel_of(rd.scene)
-        eq = {"free": lambda: free_swelling(gel, ini["mu"]), "uniaxial": lambda: uniaxial(gel, ini["lam0"], ini["mu"]),
-              "layer": lambda: layer(gel, ini["lam0"], ini["mu"])}[kind]()
-        lo, hi = min(h["T"].min(), ini["T"]), max(h["T"].max(), ini["T"])
+        gel = setup.gel
+        eq = {"free": lambda: free_swelling(gel, ini.mu), "uniaxial": lambda: uniaxial(gel, ini.lam0, ini.mu),
+              "layer": lambda: layer(gel, ini.lam0, ini.mu)}[kind]()
+        lo, hi = min(h["T"].min(), ini.T), max(h["T"].max(), ini.T)
         draw(ax, eq, lo - 1.0, hi + 1.0, label=f"analytic ({kind})", color="0.4")
     if "arclength" in h:
         # the path in arc-length order: a line shows how it turns at the folds

@@ -14,18 +14,16 @@ from contextlib import nullcontext
 
 import numpy as np
 
-from ..coupling import FrozenMechanics, OperatorSplit, StepControl
+from ..coupling import FrozenMechanics, OperatorSplit
 from ..coupling.driver import CoupledState
 from ..errors import NumericalFailure
 from ..material.thermal import dry_ratios
-from ..scene import gel_of
 from .directory import RunDirectory
 from .fields import FieldTransfer
 from .frames import FieldWriter
 from .interrupt import StopRequest, stop_between_steps
 from .probes import Probes
-from .setup import bath_jump_mu, build_mesh, free_axis, initial_stretches, probe_points
-from .static import build_mechanics
+from .setup import as_setup, build_mechanics, build_mesh, probe_points
 
 log = logging.getLogger(__name__)
 
@@ -44,15 +42,15 @@ class TransientStability:
     step from there (:meth:`_switch`).
     """
 
-    def __init__(self, scene: dict, mech, time_scale_s: float):
+    def __init__(self, scene, mech, time_scale_s: float):
         from ..mechanics.branch import default_amplitude
         from ..mechanics.stability import StabilityMonitor
 
-        st = scene["stability"]
-        self.every, self.on_loss = int(st["every"]), st["on_loss"]
-        self.monitor = StabilityMonitor(mech, every=1, modes=st["modes"])
+        st = as_setup(scene).stability
+        self.every, self.on_loss = int(st.every), st.on_loss
+        self.monitor = StabilityMonitor(mech, every=1, modes=st.modes)
         self.mech, self.time_scale_s = mech, time_scale_s
-        self.amplitude = st["perturb_amplitude"] or default_amplitude(mech.mesh)
+        self.amplitude = st.perturb_amplitude or default_amplitude(mech.mesh)
         #: the loss that ends the run (on_loss = "stop")
         self.stopped = None
         #: the displacement to add before the next step (on_loss = "perturb")
@@ -174,66 +172,57 @@ DIAGNOSE_MAX_DOFS = 20000
 
 
 class TransientRun:
-    """Everything a transient scene builds, and the initial fields."""
+    """Everything a transient scene builds, and the initial fields.
 
-    def __init__(self, scene: dict):
+    ``scene``: a :class:`~splitgel.run.model.RunSetup` or a resolved scene.
+    """
+
+    def __init__(self, scene):
         from ..transport import HeatTransport, SolventTransport
 
-        self.scene = scene
-        phys = set(scene["scene"]["physics"])
-        self.gel = gel = gel_of(scene)
-        self.mesh = mesh = build_mesh(scene)
-        self.F0 = F0 = initial_stretches(scene, gel)
-        self.J0 = J0 = float(np.prod(F0))
+        self.setup = setup = as_setup(scene)
+        self.gel = gel = setup.gel
+        self.mesh = mesh = build_mesh(setup)
+        self.F0, self.J0 = F0, J0 = setup.F0, setup.J0
         ncells, dim = mesh.t.shape[1], mesh.p.shape[0]
         self.ncells = ncells
-        T0, T1 = scene["initial"]["T"], scene["bath"]["T"]
-        mu_bath = scene["bath"]["mu"]
-        faces = scene["bath"]["faces"]
-        axisym = scene["scene"]["kind"] == "axisymmetric"
-        sv = scene["solver"]
-        self.has_mech, self.has_diff, self.has_heat = "mechanics" in phys, "diffusion" in phys, "heat" in phys
+        T1, mu_bath = setup.bath.T, setup.bath.mu
+        faces = list(setup.bath.faces)
+        axisym = setup.scene.kind == "axisymmetric"
+        sv = setup.solver
+        self.has_mech, self.has_diff, self.has_heat = setup.has_mechanics, setup.has_diffusion, setup.has_heat
         # input checks first: nothing is built for a scene that is going to be refused
-        self.points = probe_points(scene, mesh)
+        self.points = probe_points(setup, mesh)
         if self.has_mech:
-            self.mech = build_mechanics(scene, mesh, gel, F0, reuse_factorization=sv["reuse_factorization"])
+            self.mech = build_mechanics(setup, mesh, reuse_factorization=sv.reuse_factorization)
         else:
             Ibar0 = float(np.sum(np.square(F0)) / J0 ** (2 / 3))
             self.mech = FrozenMechanics(ncells, dim, J0, Ibar0)
-        self.probes = Probes(self.points, mesh, self.mech if self.has_mech else None, faces,
-                             scene["scene"]["kind"], J0)
+        self.probes = Probes(self.points, mesh, self.mech if self.has_mech else None, faces, setup.scene.kind, J0)
         self.mu_bath, self.T_bath = float(mu_bath), float(T1)
-        if self.has_mech and sv["field_transfer"] == "linear":
+        if self.has_mech and sv.field_transfer == "linear":
             self.mech = FieldTransfer(self.mech, faces, mu_bath, T1)
-        # the gel's own temperature right after t = 0: the bath's if heat is instantaneous
-        T_gel = T0 if self.has_heat else T1
+        T_gel, mu_gel = setup.T_init, setup.mu_init
         self.T_init = np.full(ncells, float(T_gel))
-        # a checkpoint written before solver.transport_engine existed resumes on the engine it ran
-        engine = sv.get("transport_engine", "scipy")
+        self.mu_init = np.full(ncells, float(mu_gel))
+        # a checkpoint written before solver.transport_engine existed resumes on its default, the engine it ran
+        engine = sv.transport_engine
+        self.solvent = None
         if self.has_diff:
-            mu_gel = bath_jump_mu(F0, T_gel, gel, free_axis(scene))
-            self.mu_init = np.full(ncells, mu_gel)
             self.solvent = SolventTransport(mesh, faces, mu_bath, J0=J0, axisymmetric=axisym,
-                                            engine=engine, solver=sv["transport"],
-                                            tol=sv["transport_tol"], nonorthogonal=sv["nonorthogonal"])
-        else:
-            mu_gel = mu_bath  # method 2: diffusion instantaneous, mu = bath everywhere
-            self.mu_init = np.full(ncells, float(mu_bath))
-            self.solvent = None
+                                            engine=engine, solver=sv.transport,
+                                            tol=sv.transport_tol, nonorthogonal=sv.nonorthogonal)
         self.heat = None
         if self.has_heat:
             self.heat = HeatTransport(mesh, gel.D, bath_faces=faces, T_bath=T1, axisymmetric=axisym,
-                                      engine=engine, solver=sv["transport"],
-                                      tol=sv["transport_tol"], nonorthogonal=sv["nonorthogonal"])
+                                      engine=engine, solver=sv.transport,
+                                      tol=sv.transport_tol, nonorthogonal=sv.nonorthogonal)
         self.split = OperatorSplit(self.mech, gel, J0, solvent=self.solvent, heat=self.heat,
-                                   control=StepControl.from_scene(scene), mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
-                                   T_init=T_gel if self.has_heat else T1,
-                                   mu_scale=max(abs(mu_bath - mu_gel),
-                                                abs(mu_bath - bath_jump_mu(F0, T1, gel, free_axis(scene)))),
-                                   T_scale=abs(T1 - T0))
-        self.time_scale_s = scene["scene"]["length_m"] ** 2 / gel.D
-        self.stability = TransientStability(scene, self.mech, self.time_scale_s) \
-            if self.has_mech and scene["stability"]["monitor"] else None
+                                   control=setup.step_control, mu_bath=mu_bath, T_bath=T1, mu_init=mu_gel,
+                                   T_init=T_gel, mu_scale=setup.mu_scale, T_scale=setup.T_scale)
+        self.time_scale_s = setup.time_scale_s
+        self.stability = TransientStability(setup, self.mech, self.time_scale_s) \
+            if self.has_mech and setup.stability.monitor else None
 
     def initial_state(self) -> CoupledState:
         u0 = None if self.has_mech else np.zeros(1)
@@ -280,12 +269,13 @@ def _refuse_nonfinite(row: dict, s: CoupledState) -> None:
         raise NumericalFailure(f"non-finite {', '.join(bad[:4])} at tbar = {s.t:.6g}", {"t": s.t, "quantity": bad[0]})
 
 
-def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, stop, box):
+def _loop(tr, state, rd, writer, progress, resume, checkpoint, stop, box):
     """Drive the integrator; ``box["last"]`` is always a state whose outputs are all written.
 
     Yields each state once its outputs are written (the checkpointed state of a resume is
     not yielded again: it is already in history and fields).
     """
+    outcfg, t_end = tr.setup.output, tr.setup.time.end
     first = True
     for _t, s in tr.split.run(state):
         if first and resume:
@@ -295,12 +285,12 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
         row = tr.row(s)
         _refuse_nonfinite(row, s)
         rd.history_row(row)
-        if writer and (s.step % outcfg["every"] == 0 or s.t >= scene["time"]["end"] * (1 - 1e-12)):
+        if writer and (s.step % outcfg.every == 0 or s.t >= t_end * (1 - 1e-12)):
             writer.write(s.t, s.u, s.fields, s.mu, s.T, point_data=tr.stability.frame_data(s) if tr.stability else None)
         box["last"] = s
-        if outcfg["checkpoint_every"] and s.step % outcfg["checkpoint_every"] == 0:
+        if outcfg.checkpoint_every and s.step % outcfg.checkpoint_every == 0:
             checkpoint(s)
-        progress.update(f"tbar = {s.t:.4g} / {scene['time']['end']:g}  dt = {s.stats.dt:.3g}  "
+        progress.update(f"tbar = {s.t:.4g} / {t_end:g}  dt = {s.stats.dt:.3g}  "
                         f"fs {s.stats.fs_iterations}  newton {s.stats.newton_iterations}")
         yield s
         if stop.requested or (tr.stability is not None and tr.stability.stopped is not None):
@@ -310,7 +300,7 @@ def _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, st
             tr.split.perturb(kick)
 
 
-def run_transient(scene: dict, out, progress, resume: bool = False, source: dict | None = None) -> dict:
+def run_transient(scene, out, progress, resume: bool = False, source: dict | None = None) -> dict:
     """Run ``scene`` into the run directory ``out``; return the summary (see :func:`iter_transient`)."""
     gen = iter_transient(scene, out, progress, resume=resume, source=source)
     while True:
@@ -320,7 +310,7 @@ def run_transient(scene: dict, out, progress, resume: bool = False, source: dict
             return done.value
 
 
-def iter_transient(scene: dict, out, progress, resume: bool = False, source: dict | None = None,
+def iter_transient(scene, out, progress, resume: bool = False, source: dict | None = None,
                    handle_sigint: bool = True, reraise: bool = False):
     """Run ``scene`` into ``out``, yielding ``(TransientRun, CoupledState)`` after each written step.
 
@@ -337,9 +327,10 @@ def iter_transient(scene: dict, out, progress, resume: bool = False, source: dic
         After saving, raise the :class:`NumericalFailure` or ``KeyboardInterrupt`` that ended
         the run instead of only recording it: a caller consuming the states needs to see it.
     """
-    rd = RunDirectory(out, scene, resume=resume, source=source)
-    tr = TransientRun(scene)
-    outcfg = scene["output"]
+    setup = as_setup(scene)
+    rd = RunDirectory(out, setup, resume=resume, source=source)
+    tr = TransientRun(setup)
+    outcfg, t_end = setup.output, setup.time.end
     if resume:
         meta = rd.checkpoint_meta
         state = tr.state_from_checkpoint(rd.read_checkpoint_state(), meta)
@@ -348,7 +339,7 @@ def iter_transient(scene: dict, out, progress, resume: bool = False, source: dic
     else:
         state, keep = tr.initial_state(), None
     writer = FieldWriter(rd, tr.mesh, tr.mech if tr.has_mech else None, keep_frames=keep) \
-        if outcfg["xdmf"] else None
+        if outcfg.xdmf else None
     status, message = "ok", ""
     box = {"last": state}  # the newest state whose history row and frame are written
 
@@ -359,13 +350,13 @@ def iter_transient(scene: dict, out, progress, resume: bool = False, source: dic
     ended = None  # the exception to re-raise after saving (reraise=True)
     try:
         with (stop_between_steps() if handle_sigint else nullcontext(StopRequest())) as stop:
-            for s in _loop(tr, state, rd, writer, outcfg, scene, progress, resume, checkpoint, stop, box):
+            for s in _loop(tr, state, rd, writer, progress, resume, checkpoint, stop, box):
                 yield tr, s
         if stop.requested:
             raise KeyboardInterrupt
         t_last = box["last"].t
-        message = (f"reached equilibrium at tbar = {t_last:.6g}" if t_last < scene["time"]["end"] * (1 - 1e-12)
-                   else f"reached time.end = {scene['time']['end']:g}")
+        message = (f"reached equilibrium at tbar = {t_last:.6g}" if t_last < t_end * (1 - 1e-12)
+                   else f"reached time.end = {t_end:g}")
         lost = tr.stability.stopped if tr.stability is not None else None
         if lost is not None:
             from ..mechanics.stability import describe_region
@@ -418,10 +409,10 @@ def iter_transient(scene: dict, out, progress, resume: bool = False, source: dic
     if tr.stability is not None:
         extra["stability"] = tr.stability.summary()
     summary = rd.write_summary(status, message, last.step, final, probes, **extra)
-    if outcfg["figures"]:
+    if outcfg.figures:
         from .figures import history_figure
 
-        history_figure(rd)
+        history_figure(rd, setup.scene.name)
     if reraise and ended is not None:
         raise ended
     return summary

@@ -260,8 +260,8 @@ def _check_values(doc: dict) -> None:
     _check_continuation(doc["load"])
     _check_stability(doc["stability"], "mechanics" in phys)
     _check_imperfection(doc["imperfection"], dim, phys == ["mechanics"] and not doc["bath"]["faces"])
-    if "diffusion" in phys:
-        _check_bath_has_equilibrium(doc)
+    # whether the bath has an equilibrium is physics, not a value's range: the run's setup
+    # (splitgel.run.setup.build_setup) solves for it
 
 
 def _check_transport_solver(sv):
@@ -355,17 +355,6 @@ def _check_time_scale(doc):
     if not math.isfinite(doc["time"]["end"] * scale):
         raise InputError(f"time.end = {doc['time']['end']!r} is {doc['time']['end'] * scale!r} s "
                          f"(L^2/D = {scale:.3g} s): not finite")
-
-
-def _check_bath_has_equilibrium(doc):
-    """A bath mu above what any swollen state can hold has no equilibrium: the gel swells forever."""
-    from ..equilibrium import free_swelling
-
-    gel = gel_of(doc)
-    T, mu = doc["bath"]["T"], doc["bath"]["mu"]
-    if not free_swelling(gel, mu).states_at(T):
-        raise InputError(f"bath.mu = {mu:g} kT at bath.T = {T:g} K: no swollen state is in equilibrium with it "
-                         "(the gel would take up solvent without bound); pure water is mu = 0")
 
 
 BC_WORDS = ("fixed", "symmetry", "roller", "free")
