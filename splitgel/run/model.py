@@ -59,9 +59,13 @@ def _table_class(section: str):
         """``(key, value)`` of every field, in the order of the defaults."""
         return [(f.name, getattr(self, f.name)) for f in fields(self)]
 
+    def __reduce__(self):
+        # read-only mappings do not pickle: rebuilt from the plain table
+        return (type(self).from_table, ({k: plain(v) for k, v in self.items()},))
+
     cls = make_dataclass(f"{title}Table", [(k, _TYPES.get(type(d), object)) for k, (d, _) in keys.items()],
                          frozen=True, namespace={"from_table": classmethod(from_table), "items": items,
-                                                 "__doc__": "\n".join(doc)})
+                                                 "__reduce__": __reduce__, "__doc__": "\n".join(doc)})
     cls.__module__ = __name__
     return cls
 
@@ -202,8 +206,18 @@ class RunSetup:
             return None
         return {"faces": list(ct.faces), "penalty": ct.penalty, "depth": ct.depth or None, "relax": ct.relax}
 
+    def __reduce__(self):
+        # rebuilt from its record (read-only mappings do not pickle; the build is a few milliseconds)
+        return (_rebuild, (self.resolved,))
+
     def table(self, section: str):
         """The typed table of ``section`` (``"bc"``: the read-only mapping)."""
         if section not in DEFAULTS:
             raise KeyError(section)
         return getattr(self, section)
+
+
+def _rebuild(resolved):
+    from .setup import build_setup
+
+    return build_setup(resolved)
