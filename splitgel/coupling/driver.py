@@ -56,6 +56,10 @@ log = logging.getLogger(__name__)
 #: (and 1e-3 tol): beside the absolute tolerance, which a tiny step meets before it has moved
 COUPLED_LEDGER = 1e-6
 
+#: the coupled Newton starts from the scheme's predictor only where the field moved by more than
+#: this (relative) in the last step
+PREDICT_ABOVE = 1e-9
+
 #: largest step growth after a step that needed more than half the fixed-stress iterations
 STRUGGLING_GROWTH = 1.1
 
@@ -716,6 +720,12 @@ class OperatorSplit:
         npts = min(order(self._scheme()) + 1, len(state.past_t) + 1)
         if any(name not in p for p in state.past[: npts - 1]):
             npts = 1
+        elif npts > 1:
+            last, before = getattr(state, name), state.past[0][name]
+            if np.max(np.abs(last - before)) <= PREDICT_ABOVE * (1.0 + float(np.max(np.abs(last)))):
+                # nothing moving: extrapolating round-off would amplify it step by step (a gel at
+                # equilibrium with its bath drifted until the error control rejected every step)
+                npts = 1
         times = [state.t, *state.past_t][:npts]
         values = [getattr(state, name)] + [p[name] for p in state.past[: npts - 1]]
         return predict(times, values, t_new)
