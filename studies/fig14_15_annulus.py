@@ -25,10 +25,12 @@ mode, the lowest drained eigenpairs at a checkpoint (the perfect annulus stopped
 loss of stability: ``--set imperfection.kind="none" --set stability.monitor=true --set
 stability.on_loss="stop"``).
 
-Measured (docs/annulus.md): the critical mode is n = 6 (onset at tbar ~45.5); seeds 1 and 3
-buckle into n = 6 at tbar 40-45; every run then ends at a limit point of the quasi-static
-path (lambda_min -> 0+, the steps collapse) at tbar 45.6-49.1, so the paper's later modes
-and its rotation are not reached.
+Measured (docs/annulus.md): the critical mode is n = 6 (onset at tbar ~45.5); seeds 1, 2 and 3
+buckle into n = 6 at tbar 44.7-50.5 and hold it to tbar 2000 (amplitude 15.0 mm), with 72 cells
+around too (onset 53.8); the crest drifts by 0.013-0.048 rad (1-5 % of the spacing, its sign
+set by the seed and the mesh): no transition to the paper's third and fourth modes, no
+rotation.  (The fixed-stress split, ``time.coupling = "fixed-stress"``, stalls at a fold of
+the drained path at tbar 45.6-49.1; the coupled Newton, the default, passes it.)
 
     python studies/fig14_15_annulus.py --out fig14/                       # seeds 1, 2, 3
     python studies/fig14_15_annulus.py --out fig14/ --seeds 1 --set time.end=100
