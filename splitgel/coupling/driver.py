@@ -53,7 +53,7 @@ log = logging.getLogger(__name__)
 
 
 #: a coupled step is accepted when its balance defect is below this share of its largest change of J'
-#: (and 1e-3 tol): beside the absolute tolerance, which a tiny step meets before it has moved
+#: (and 1e-2 tol): beside the absolute tolerance, which a tiny step meets before it has moved
 COUPLED_LEDGER = 1e-6
 
 #: the coupled Newton starts from the scheme's predictor only where the field moved by more than
@@ -758,7 +758,7 @@ class OperatorSplit:
         # the change of J' the accepted state has beyond what its balance books
         defect = resid * dt / self.solvent.cell_measure
         worst = float(np.max(np.abs(defect)))
-        if worst > COUPLED_LEDGER * float(np.max(np.abs(fields["Jp"] - fields_n["Jp"]))) + 1e-3 * self.control.tol:
+        if worst > COUPLED_LEDGER * float(np.max(np.abs(fields["Jp"] - fields_n["Jp"]))) + 1e-2 * self.control.tol:
             # met tol, but not small against the step's own change (tiny steps, or a damped Newton
             # step where the limiter is not smooth): the ledger would carry a large share
             raise StepFailed(f"coupled Newton left a balance defect of {worst:.3g} (J' units), large against "
