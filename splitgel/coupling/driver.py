@@ -54,7 +54,8 @@ log = logging.getLogger(__name__)
 
 #: a coupled step is accepted when its balance defect is below this share of its largest change of J'
 #: (and 1e-2 tol): beside the absolute tolerance, which a tiny step meets before it has moved
-COUPLED_LEDGER = 1e-6
+#: (1e-6 sent the slow last steps of the 8^3 cube to the split: 13 fall-backs, 5 at 1e-4 on 4^3)
+COUPLED_LEDGER = 1e-4
 
 #: the coupled Newton starts from the scheme's predictor only where the field moved by more than
 #: this (relative) in the last step
