@@ -206,18 +206,8 @@ class RunSetup:
             return None
         return {"faces": list(ct.faces), "penalty": ct.penalty, "depth": ct.depth or None, "relax": ct.relax}
 
-    def __reduce__(self):
-        # rebuilt from its record (read-only mappings do not pickle; the build is a few milliseconds)
-        return (_rebuild, (self.resolved,))
-
     def table(self, section: str):
         """The typed table of ``section`` (``"bc"``: the read-only mapping)."""
         if section not in DEFAULTS:
             raise KeyError(section)
         return getattr(self, section)
-
-
-def _rebuild(resolved):
-    from .setup import build_setup
-
-    return build_setup(resolved)

@@ -10,6 +10,7 @@ every runner so that a scene means the same thing whatever its physics.
 
 from __future__ import annotations
 
+import copyreg
 import dataclasses
 import logging
 from collections.abc import Mapping
@@ -66,6 +67,15 @@ def build_setup(scene: Mapping) -> RunSetup:
                     step_control=step_control(t["time"], t["output"].checkpoint_every),
                     time_scale_s=sc.length_m ** 2 / gel.D, **t, **derived)
 
+
+
+def _reduce_setup(setup: RunSetup):
+    # a setup pickles and deep-copies as its record, rebuilt (read-only mappings do not pickle;
+    # the build takes a few milliseconds); registered here so that model.py needs no setup import
+    return build_setup, (setup.resolved,)
+
+
+copyreg.pickle(RunSetup, _reduce_setup)
 
 def as_setup(scene) -> RunSetup:
     """``scene`` as a :class:`RunSetup`: itself, a :class:`splitgel.Scene`'s setup, or a resolved dict built."""
