@@ -18,6 +18,11 @@ One time step ``n -> n+1`` of size ``dt`` (tbar):
 3. heat without solvent (method 2, ``mu = 0``): mechanics at ``T^{n+1}``,
    iterated with the heat solve (its coefficients depend on J) to ``tol``.
 
+With ``time.coupling`` "monolithic" (and "auto", the default, with the scipy engine and a
+direct mechanics solver) step 2 is instead one Newton on (u, mu) together
+(:mod:`splitgel.mechanics.coupled`), for the equations the fixed-stress iteration
+converges to; a step whose coupled Newton fails is taken by the iterations above.
+
 Steps start at ``dt0`` (the bath jumps at t = 0+), grow by ``growth`` after easy
 steps, and are halved and retried after a failed one (Newton failure, no
 fixed-stress convergence, non-finite fields); below ``dt_min`` the run stops with
@@ -322,7 +327,10 @@ class OperatorSplit:
                 raise NumericalFailure(self._budget_message(state), {"t": state.t, "quantity": "steps"})
             dt = min(state.dt, c.dt_max, c.t_end - state.t)
             if self._kick is not None:
-                state, self._kick = replace(state, u=state.u + self._kick), None
+                # the history moves with it, so that the coupled step's predictor keeps the kick as it is
+                kick = self._kick
+                past = tuple({**p, "u": p["u"] + kick} if "u" in p else p for p in state.past)
+                state, self._kick = replace(state, u=state.u + kick, past=past), None
             new, stats, dt, err, k = self._attempt(state, dt)
             new.dt = self._next_dt(state, new, stats, dt, err, k)
             self._record(new, stats, dt, err)
@@ -742,7 +750,6 @@ class OperatorSplit:
         """
         fields_n = state.fields
         balance = _Balance(self.solvent, dt, fields_n["Jp"], rates, self.control.tol)
-        totals["coupled_steps"] = totals.get("coupled_steps", 0) + 1
         res, mu = self.mech.solve_coupled(state.mu if mu is None else mu, T_new, state.u if u is None else u,
                                           balance)
         totals["mechanics assembly"] += res.time_assembly
@@ -765,6 +772,7 @@ class OperatorSplit:
             raise StepFailed(f"coupled Newton left a balance defect of {worst:.3g} (J' units), large against "
                              "the step's change", {"quantity": "mass residual", "cell": int(np.argmax(np.abs(defect)))})
         _spinodal(law.capacity(fields["J"], fields["Ibar"], T_new, self.gel), stats)
+        totals["coupled_steps"] = totals.get("coupled_steps", 0) + 1
         stats.mass_residual = float(np.max(np.abs(defect)))
         stats.defect = defect
         stats.inflow = self.solvent.inflow(mu, fields["J"], fields["Jp"], fields["Cinv_p"])
