@@ -43,6 +43,8 @@ class Equilibrium:
 class CellBalance(Protocol):
     """The step's solvent balance as the coupled solve sees it (built by the driver)."""
 
+    #: the step (its effective size, tbar)
+    dt: float
     #: ``d balance / d J'`` per cell: cell volume / dt
     storage: np.ndarray
     #: tolerance of the balance in J' units

@@ -22,17 +22,19 @@ with Newton on ``x = (u, mu)`` and the Jacobian
     A = \\frac{\\partial R_\\mu}{\\partial \\mu}\\Big|_{M}
 
 ``B`` and ``C`` come from the same array, ``d(J w_q / J0)/du`` per quadrature point
-(:meth:`GelMechanics.volume_derivative`), because ``dS/dmu = -J F^{-T}``.  ``A`` is the
-finite-volume diffusion matrix at frozen mobility; the mobility's dependence on ``u``
-(and the reconstruction limiter's on mu) is left out of the Jacobian, not of the
-residual, so the converged state is the monolithic one and only the rate changes.  The
-mass rows are scaled by ``W = dt / V`` and the ratio of the two tolerances, so that one
-norm tests both balances.  The factorisation of the coupled matrix is kept between
-iterations and steps (modified Newton, :class:`~splitgel.mechanics.newton.FactorCache`)
-while it contracts the residual.
+(:meth:`GelMechanics.volume_derivative`), because ``dS/dmu = -J F^{-T}``; ``d mu_q / d mu``
+is the field transfer's (:meth:`QuadratureReconstruction.jacobian`).  ``A`` is the
+finite-volume diffusion matrix at frozen mobility; the mobility's dependence on ``u`` is
+left out of the Jacobian, not of the residual, so the converged state is the split's and
+only the rate changes.  The mass rows are solved times ``-dt`` (the matrix is then nearly
+symmetric, and its rows of one size) and weighed in the norm by ``1 / V`` and the ratio of
+the two tolerances, so that one norm tests both balances.  The factorisation of the
+coupled matrix is kept between iterations and steps while it contracts the residual, with
+a Krylov step before a fresh one (:class:`~splitgel.mechanics.newton.FactorCache`).
 
-The mechanics knows nothing of the transport: the balance comes in as a
-:class:`CellBalance`, the quadrature values of mu as a :class:`PointValues`.
+The mechanics knows nothing of the transport: the balance comes in as an object with the
+attributes and methods of :class:`splitgel.coupling.ports.CellBalance` (the coupling builds
+it), the quadrature values of mu as a :class:`PointValues`.
 """
 
 from __future__ import annotations
@@ -47,27 +49,10 @@ from .solvers import SymmetricLU
 
 #: a kept factorisation of the coupled matrix serves while it contracts the residual by this
 #: per iteration.  The matrix depends on dt and the limiter is not smooth, so a stale one
-#: rarely reaches the mechanics' 0.1; measured on the 4^3 method-1 cube, 182 steps: 0.1 -> 177
-#: factorisations and 774 linear solves, 0.5 -> 57 and 855, 0.7 -> 48 and 899, 0.9 -> 46 and
-#: 913 (8^3: 0.7 -> 35 and 966, 0.9 -> 33 and 964)
+#: rarely reaches the mechanics' 0.1; measured on the 4^3 method-1 cube, 182 steps (before the
+#: Krylov step): 0.1 -> 177 factorisations and 774 linear solves, 0.5 -> 57 and 855, 0.7 -> 48
+#: and 899, 0.9 -> 46 and 913 (8^3: 0.7 -> 35 and 966, 0.9 -> 33 and 964)
 KEPT_FACTOR_RATE = 0.7
-
-
-class CellBalance(Protocol):
-    """The solvent balance per cell, as the coupled Newton needs it."""
-
-    #: the step (its effective size)
-    dt: float
-    #: ``dR_mu/dJ'`` per cell: ``V_c / dt``
-    storage: np.ndarray
-    #: tolerance of the balance, in J' units (``|R_mu| dt / V <= tol``)
-    tol: float
-
-    def residual(self, fields: dict, mu: np.ndarray) -> np.ndarray:
-        """``R_mu`` per cell at the mechanics' cell means ``fields`` (J, Jp, Cinv_p) and ``mu``."""
-
-    def jacobian(self, fields: dict, mu: np.ndarray):
-        """``dR_mu/dmu`` at frozen coefficients (sparse, ncells x ncells)."""
 
 
 class PointValues(Protocol):
@@ -95,7 +80,7 @@ class CellConstant:
         return self._P
 
 
-def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance: CellBalance, looseness=1.0):
+def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance, looseness=1.0):
     """Newton on ``(u, mu)`` for the coupled step.
 
     Parameters
@@ -107,7 +92,7 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance: CellBalance,
     T : float or ndarray
         Temperature as :meth:`GelMechanics.residual` takes it.
     u0 : ndarray (ndofs,)
-    balance : CellBalance
+    balance : splitgel.coupling.ports.CellBalance
     looseness : float
         Scales both tolerances (>= 1).
 
@@ -172,4 +157,4 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance: CellBalance,
     return res, x[n:].copy()
 
 
-__all__ = ["CellBalance", "CellConstant", "NewtonResult", "PointValues", "solve_coupled"]
+__all__ = ["CellConstant", "NewtonResult", "PointValues", "solve_coupled"]
