@@ -177,3 +177,20 @@ def test_newton_weights_and_krylov_steps_with_a_kept_factor():
     tight = newton(residual, tangent, spla.spsolve, x0, free, 1e-6, 1.0, weights=np.full(free.size, 1e6))
     assert tight.iterations > loose.iterations
     assert np.linalg.norm(residual(tight.u)[0]) <= 1e-12
+
+
+def test_a_scene_from_before_time_coupling_runs_and_resumes_as_it_did():
+    """A resolved scene without time.coupling (a checkpoint of an older splitgel) keeps the split."""
+    from splitgel.run.checkpoint import scene_differences
+    from splitgel.run.setup import build_setup
+
+    given = load_scene(M1, [])
+    old = {sec: dict(t) for sec, t in given.items()}
+    del old["time"]["coupling"]
+    assert given["time"]["coupling"] == "auto"
+    assert build_setup(old).time.coupling == "fixed-stress"
+    assert build_setup(given).time.coupling == "auto"
+    # resuming it with today's default would change how it runs: refused, with the key named
+    assert any(d.startswith("time.coupling") for d in scene_differences(old, given))
+    split = load_scene(M1, ['time.coupling="fixed-stress"'])
+    assert scene_differences(old, split) == []

@@ -203,14 +203,16 @@ def flatten(d: dict, prefix: str = "") -> dict:
 def scene_differences(stored: dict, given: dict) -> list[str]:
     """Dotted keys whose values differ between two resolved scenes, as ``key (stored A, given B)``.
 
-    A key the stored scene lacks and the given one has at its default is no difference: the
-    stored run was made before the key existed, and a key is added with the default that
-    keeps what runs did before (so a run checkpointed by an older splitgel resumes).
+    A key the stored scene lacks is no difference when the given one has the value the key
+    had before it existed: the stored run was made before the key existed, and a key is added
+    with a default that keeps what runs did before, or with its former value in
+    :data:`splitgel.scene.defaults.LEGACY` (so a run checkpointed by an older splitgel resumes,
+    as it ran).
     """
-    from ..scene.loader import defaults
+    from ..scene.defaults import DEFAULTS, missing_value
 
     a, b = flatten(json_safe(stored)), flatten(json_safe(given))
-    base = flatten(json_safe(defaults()))
+    base = {f"{sec}.{key}": json_safe(missing_value(sec, key)) for sec, keys in DEFAULTS.items() for key in keys}
     diffs = []
     for k in sorted(set(a) | set(b)):
         if k not in a and k in b and k in base and b[k] == base[k]:

@@ -17,7 +17,7 @@ from types import MappingProxyType
 
 from ..coupling.driver import StepControl
 from ..material.params import Gel
-from ..scene.defaults import DEFAULTS
+from ..scene.defaults import DEFAULTS, missing_value
 
 
 def frozen(value):
@@ -51,9 +51,10 @@ def _table_class(section: str):
         doc += [f"{key} : {_TYPES.get(type(default), object).__name__}", f"    {meaning}"]
 
     def from_table(cls, table: Mapping | None):
-        """The typed table of ``table`` (a key it lacks, as in an older checkpoint, takes its default)."""
+        """The typed table of ``table`` (a key it lacks, as in an older checkpoint, takes the value it
+        had before it existed: its default, or :data:`splitgel.scene.defaults.LEGACY`)."""
         table = table or {}
-        return cls(**{k: frozen(table[k] if k in table else DEFAULTS[section][k][0]) for k in DEFAULTS[section]})
+        return cls(**{k: frozen(table[k] if k in table else missing_value(section, k)) for k in DEFAULTS[section]})
 
     def items(self):
         """``(key, value)`` of every field, in the order of the defaults."""

@@ -197,6 +197,15 @@ SCHEMES = ("bdf2", "euler")
 
 #: time.coupling choices
 COUPLINGS = ("auto", "monolithic", "fixed-stress")
+
+#: what a key meant before it existed, where that is not its default: a scene resolved by an
+#: older splitgel (a checkpoint) lacks the key and keeps running as it did (the split)
+LEGACY = {("time", "coupling"): "fixed-stress"}
+
+
+def missing_value(section: str, key: str):
+    """The value of ``section.key`` for a resolved scene that lacks it (an older checkpoint)."""
+    return LEGACY.get((section, key), DEFAULTS[section][key][0])
 CONTINUATIONS = ("parameter", "arclength")
 KINDS = ("3d", "plane_strain", "axisymmetric")
 SHAPES = ("box", "layer", "disk", "annulus", "file")
