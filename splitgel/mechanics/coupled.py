@@ -69,9 +69,10 @@ class CellConstant:
     """mu constant over each element (``solver.field_transfer = "constant"``)."""
 
     def __init__(self, nel: int, nqp: int):
+        from ..mesh.reconstruct import cell_to_points
+
         self.nel, self.nqp = nel, nqp
-        self._P = sp.csr_matrix((np.ones(nel * nqp), (np.arange(nel * nqp), np.repeat(np.arange(nel), nqp))),
-                                shape=(nel * nqp, nel))
+        self._P = cell_to_points(nel, nqp)
 
     def values(self, mu):
         return np.asarray(mu, float)

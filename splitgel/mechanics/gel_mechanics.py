@@ -174,6 +174,8 @@ class GelMechanics:
         self.reuse_factorization(reuse_factorization)
         #: the kept factorisation of the coupled (u, mu) system (mechanics.coupled)
         self._coupled_cache = None
+        #: the last displacement's (u, F, F') (see :meth:`kinematics`)
+        self._kinematics = None
 
         # Unit-stress force scale: what 1 kT/nu of stress puts on the dofs.
         self.force_scale = float(np.linalg.norm(
@@ -267,10 +269,23 @@ class GelMechanics:
 
     # -- kinematics -----------------------------------------------------------------
     def kinematics(self, u):
-        """``(F, F')`` at quadrature points, each (3, 3, nel, nqp)."""
+        """``(F, F')`` at quadrature points, each (3, 3, nel, nqp), read-only.
+
+        The last displacement's are kept: the coupled Newton asks for the residual, the
+        transport's cell fields and the tangent at one iterate, and the gradient is the
+        dearest part of each (2.6 ms of a 35 ms coupled residual on the 8^3 Q2 cube).
+        """
+        u = np.asarray(u)
+        kept = self._kinematics
+        if kept is not None and kept[0].shape == u.shape and np.array_equal(kept[0], u):
+            return kept[1], kept[2]
         ue = u[self.gdofs]  # (nel, nvec)
         Gu = self.op.grad(ue)
-        return deformation_gradient(Gu, self.pairs, self._f0q)
+        F, Fp = deformation_gradient(Gu, self.pairs, self._f0q)
+        F.flags.writeable = False
+        Fp.flags.writeable = False
+        self._kinematics = (u.copy(), F, Fp)
+        return F, Fp
 
     def _admissible(self, F):
         J = law.det(F)
@@ -497,19 +512,12 @@ class GelMechanics:
         """
         T = self.T_ref if T is None else T
         mu, T, _ = self._fields(mu, T)
-        F, Fp = self.kinematics(u)
+        F, _ = self.kinematics(u)
+        out = self.transport_fields(u)
         with np.errstate(invalid="ignore", divide="ignore"):
-            J = law.det(F)
-            C = np.einsum("kI...,kJ...->IJ...", Fp, Fp)
-            Cinv = np.linalg.inv(C.transpose(2, 3, 0, 1)).transpose(2, 3, 0, 1)
-            out = {
-                "J": self._mean(J),
-                "Jp": self._mean(J / self.J0),
-                "Ibar": self._mean(law.isochoric_invariant(F)),
-                "sigma_m": self._mean(law.mean_stress(F, mu, T, self.gel)),
-                "von_mises": self._mean(law.von_mises(F, mu, T, self.gel)),
-                "Cinv_p": self._mean(Cinv[: self.dim, : self.dim]),
-            }
+            out.update(Ibar=self._mean(law.isochoric_invariant(F)),
+                       sigma_m=self._mean(law.mean_stress(F, mu, T, self.gel)),
+                       von_mises=self._mean(law.von_mises(F, mu, T, self.gel)))
         return out
 
     def transport_fields(self, u):

@@ -171,6 +171,13 @@ class QuadratureReconstruction:
         return sp.csr_matrix((vals.ravel(), (r, c)), shape=(nc * nq, nc))
 
 
+def cell_to_points(ncells: int, npoints: int):
+    """The map of cell values to their ``npoints`` points each: sparse ((ncells npoints) x ncells),
+    rows ``c npoints + q``, a one in column ``c`` (a field constant over each cell)."""
+    n = ncells * npoints
+    return sp.csr_matrix((np.ones(n), (np.arange(n), np.repeat(np.arange(ncells), npoints))), shape=(n, ncells))
+
+
 def _distance2_colouring(other):
     """Colours of the cells such that no two within two facet steps share one, and the
     (row, column) pairs of the cells each cell's values depend on (itself and its neighbours)."""

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mesh.reconstruct import QuadratureReconstruction
+from ..mesh.reconstruct import QuadratureReconstruction, cell_to_points
 
 
 class FieldTransfer:
@@ -86,7 +86,8 @@ class _Reconstructed:
     def __init__(self, transfer: FieldTransfer):
         self.t = transfer
         mech = transfer.mech
-        self._constant = None if transfer.bath_acts else _cell_constant(mech.nel, mech.nqp)
+        # before the bath acts the values are the cell values themselves
+        self._constant = None if transfer.bath_acts else cell_to_points(mech.nel, mech.nqp)
 
     def values(self, mu):
         return self.t._at_points(mu, self.t.mu_bath)
@@ -95,9 +96,3 @@ class _Reconstructed:
         if self._constant is not None:
             return self._constant
         return self.t.recon.jacobian(mu, self.t.mu_bath)
-
-
-def _cell_constant(nel, nqp):
-    from ..mechanics.coupled import CellConstant
-
-    return CellConstant(nel, nqp).jacobian(None)
