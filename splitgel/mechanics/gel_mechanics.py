@@ -512,12 +512,19 @@ class GelMechanics:
         """
         T = self.T_ref if T is None else T
         mu, T, _ = self._fields(mu, T)
-        F, _ = self.kinematics(u)
-        out = self.transport_fields(u)
+        F, Fp = self.kinematics(u)
         with np.errstate(invalid="ignore", divide="ignore"):
-            out.update(Ibar=self._mean(law.isochoric_invariant(F)),
-                       sigma_m=self._mean(law.mean_stress(F, mu, T, self.gel)),
-                       von_mises=self._mean(law.von_mises(F, mu, T, self.gel)))
+            J = law.det(F)
+            C = np.einsum("kI...,kJ...->IJ...", Fp, Fp)
+            Cinv = np.linalg.inv(C.transpose(2, 3, 0, 1)).transpose(2, 3, 0, 1)
+            out = {
+                "J": self._mean(J),
+                "Jp": self._mean(J / self.J0),
+                "Ibar": self._mean(law.isochoric_invariant(F)),
+                "sigma_m": self._mean(law.mean_stress(F, mu, T, self.gel)),
+                "von_mises": self._mean(law.von_mises(F, mu, T, self.gel)),
+                "Cinv_p": self._mean(Cinv[: self.dim, : self.dim]),
+            }
         return out
 
     def transport_fields(self, u):
