@@ -48,3 +48,42 @@ def test_dry_disk_reaches_the_analytic_free_swelling_state(tmp_path):
     assert rise.size > 10 and np.all(np.diff(rise) > -1e-9)
     assert v.max() < state.J * (1 + 1e-4)
     assert abs(s["mass_error"]) < 1e-8
+
+
+def _t_fraction(h, frac):
+    """Time at which volume_ratio has covered ``frac`` of its change (linear between rows)."""
+    t, v = h["tbar"].to_numpy(), h["volume_ratio"].to_numpy()
+    target = v[0] + frac * (v[-1] - v[0])
+    i = int(np.argmax(v >= target))
+    return t[i - 1] + (t[i] - t[i - 1]) * (target - v[i - 1]) / (v[i] - v[i - 1])
+
+
+def test_dry_start_times_are_right_at_the_default_tolerance(tmp_path):
+    """t50 / t90 / t99 of the swelling at the default ``time.rtol`` against ``rtol = 1e-6``.
+
+    The swollen gel is so flat in mu (dJ/dmu = 3.2e3 at mu = 0) that the last percent of the
+    swelling happens while mu is within 1e-4 of its jump: an absolute error floor of 1e-2 x
+    rtol x the jump (the first releases) put t99 1.9 % early on the shipped mesh, 1.6 % on this one.
+    """
+    base = {"mesh.cells": [5, 2], "output.xdmf": False, "output.figures": False}
+    runs = {}
+    for name, rtol in (("default", None), ("tight", 1e-6)):
+        sets = dict(base) if rtol is None else {**base, "time.rtol": rtol}
+        runs[name] = splitgel.run(splitgel.load_scene(SCENE, sets), out=tmp_path / name, quiet=True)
+    for frac in (0.5, 0.9, 0.99):
+        ref = _t_fraction(runs["tight"].history, frac)
+        assert _t_fraction(runs["default"].history, frac) == pytest.approx(ref, rel=2e-3), frac
+
+
+def test_the_stop_test_waits_for_the_content_to_settle(tmp_path):
+    """With the default ``stop_tol = 1e-5``, mu is within 1e-5 of its 6-kT jump while the
+    volume still has about 1.5 % to go (dJ/dmu = 3.2e3): the content check keeps the run going."""
+    sets = {"mesh.cells": [5, 2], "output.xdmf": False, "output.figures": False, "time.stop_tol": 1e-5}
+    scene = splitgel.load_scene(SCENE, sets)
+    (state,) = [s for s in free_swelling(gel_of(scene), 0.0).states_at(297.0) if s.stable]
+    run = splitgel.run(scene, out=tmp_path / "disk", quiet=True)
+    s = run.summary
+    assert s["status"] == "ok" and "equilibrium" in s["message"], s["message"]
+    J0 = 1.0001**3
+    left = (state.J - s["final"]["volume_ratio_dry"]) / (state.J - J0)
+    assert 0 <= left < 2e-4, left

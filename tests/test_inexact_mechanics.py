@@ -37,9 +37,11 @@ def runs(tmp_path_factory):
 
 def test_inexact_loop_gives_the_exact_loops_answer(runs):
     (s0, h0), (s1, h1) = runs[0.0], runs[0.1]
-    assert s1["final"]["volume_ratio"] == pytest.approx(s0["final"]["volume_ratio"], rel=1e-8)
+    # the error control sees the two loops' different round-off, so their steps differ by
+    # ~1e-4 relative, and the states at time.end by that much of the time error (~1e-8)
+    assert s1["final"]["volume_ratio"] == pytest.approx(s0["final"]["volume_ratio"], rel=5e-8)
     for p in "ABCD":
-        assert s1["probes"][p]["stretch"] == pytest.approx(s0["probes"][p]["stretch"], rel=1e-8)
+        assert s1["probes"][p]["stretch"] == pytest.approx(s0["probes"][p]["stretch"], rel=5e-8)
     # along the way too (the step sequences may differ slightly: compare at common times)
     t = np.linspace(0.01, 0.5, 50)
     v0, v1 = (np.interp(t, h["tbar"], h["volume_ratio"]) for h in (h0, h1))

@@ -218,3 +218,13 @@ def test_time_order_heat_rows_run_and_bdf2_beats_euler(tmp_path):
     assert by[("bdf2", 1e-2)]["steps"] < by[("euler", 1e-2)]["steps"]
     assert by[("bdf2", 1e-2)]["error"] <= by[("euler", 1e-2)]["error"] * 1.05
     assert all(np.isfinite(r["error"]) for r in rows)
+
+
+def test_auto_atol_follows_the_stop_test():
+    """``atol = 0`` is ``rtol x stop_tol x jump`` (relative control down to the stop test),
+    ``1e-6`` in place of ``stop_tol`` without one, and a zero jump counts as 1."""
+    from splitgel.coupling.timestep import AUTO_ATOL_NO_STOP, auto_atol
+
+    assert auto_atol(3e-4, 8.0, 1e-9) == pytest.approx(3e-4 * 1e-9 * 8.0, rel=1e-15)
+    assert auto_atol(3e-4, 8.0, 0.0) == pytest.approx(3e-4 * AUTO_ATOL_NO_STOP * 8.0, rel=1e-15)
+    assert auto_atol(1e-3, 0.0, 1e-5) == pytest.approx(1e-8, rel=1e-15)

@@ -43,10 +43,11 @@ from ..material import law
 from ..material.params import Gel
 from ..scene.defaults import DEFAULTS
 from .timestep import (
-    AUTO_ATOL,
+    BOUNDS_SLACK,
     MAX_RATIO,
     Coefficients,
     Controller,
+    auto_atol,
     coefficients,
     error_norm,
     lte_factor,
@@ -131,6 +132,15 @@ class StepStats:
     #: inflow rate of its last transport solve (None without solvent)
     defect: np.ndarray | None = field(default=None, repr=False)
     inflow: float | None = None
+
+
+#: the error test of mu ignores errors below this many times the mu the balance tolerance
+#: resolves (see OperatorSplit._mu_resolution)
+NOISE_FLOOR = 10.0
+
+#: the stop test also waits until the solvent content moves by at most this fraction of
+#: its change so far per unit log t (see OperatorSplit._content_settled)
+SETTLED = 1e-3
 
 
 @dataclass
@@ -445,10 +455,24 @@ class OperatorSplit:
         for name, y_old, y_new, bath, atol, jump in checks:
             values = [y_old] + [p[name] for p in old.past][: npts - 1]
             lte = factor * (y_new - predict(times, values, new.t))
-            # atol = 0: relative control down to 1 % of the jump (t99), absolute below
-            atol = atol if atol > 0 else AUTO_ATOL * c.rtol * (jump or 1.0)
+            atol = atol if atol > 0 else auto_atol(c.rtol, jump, c.stop_tol)
+            if name == "mu":
+                atol = np.maximum(atol, self._mu_resolution(new))
             err = max(err, error_norm(lte, y_old, y_new, bath, c.rtol, atol))
         return err, npts
+
+    def _mu_resolution(self, state: CoupledState) -> np.ndarray:
+        """Per cell, the mu error that :data:`NOISE_FLOOR` times the balance tolerance leaves.
+
+        A step's solve meets its balance to ``time.tol`` (J' units) per cell, so mu is known
+        to about ``tol / (dJ'/dmu)`` (``dJ'/dmu`` = the fixed-stress capacity times J'/J):
+        an error test below that measures the solve's noise, not the scheme's error.  Near
+        the swollen state of a dry start (``dJ/dmu`` ~ 3e4) this is 4e-13 kT, and without
+        this floor the split's late steps were cut to a fifth of the coupled Newton's.
+        """
+        f = state.fields
+        cap = np.abs(law.capacity(f["J"], f["Ibar"], state.T, self.gel)) * np.asarray(f["Jp"]) / np.asarray(f["J"])
+        return NOISE_FLOOR * self.control.tol / np.maximum(cap, 1e-300)
 
     def _out_of_bounds(self, new: CoupledState, dt: float) -> str | None:
         """Why ``new.T`` leaves [bath, initial] (None if it does not): such a step is too large."""
@@ -457,7 +481,7 @@ class OperatorSplit:
         c = self.control
         lo, hi = sorted((float(self.T_bath), float(np.max(self.T_init))))
         # "up to the tolerance": the local error allowed in a cell at the bath value
-        slack = (c.atol_T or AUTO_ATOL * c.rtol * self.T_scale) + 1e-9 * max(self.T_scale, 1.0)
+        slack = (c.atol_T or BOUNDS_SLACK * c.rtol * self.T_scale) + 1e-9 * max(self.T_scale, 1.0)
         T = np.asarray(new.T)
         bad = np.flatnonzero((T < lo - slack) | (T > hi + slack))
         if bad.size == 0:
@@ -491,9 +515,28 @@ class OperatorSplit:
         if self.solvent is not None:
             # with an equilibrium start and only T jumping, judge mu on an absolute kT scale
             ok &= float(np.max(np.abs(state.mu - self.mu_bath))) < tol * (self.mu_scale or 1.0)
+            ok &= self._content_settled(state)
         if self.heat is not None and self.T_bath is not None:
             ok &= float(np.max(np.abs(state.T - self.T_bath))) < tol * (self.T_scale or 1.0)
         return ok
+
+    @staticmethod
+    def _content_settled(state: CoupledState) -> bool:
+        """Whether the solvent content has stopped moving: its last step's change per unit
+        ``log t`` (``|q| t / dt``) is at most :data:`SETTLED` of its change so far.
+
+        mu near the bath does not mean the volume is there: from the dry state the swollen
+        gel is so flat in mu (dJ/dmu ~ 3e4 for B07) that mu within 1e-5 of its jump leaves
+        6 % of the swelling to come.  A late relaxation with time constant tau changes the
+        content per unit ``log t`` by ``t / tau`` times what is left, so this test holds
+        what is left to below ``SETTLED``; at the stop test of a usual scene it is 1e-4 or
+        less and does not bind.
+        """
+        change = abs(state.content - state.content0)
+        dt = state.stats.dt or state.dt
+        if change == 0.0 or dt <= 0.0:
+            return True
+        return abs(state.q_last) * state.t / dt <= SETTLED * change
 
     def forget_factorizations(self):
         """Drop every kept factorisation and preconditioner (mechanics and transport).

@@ -42,9 +42,27 @@ import numpy as np
 #: largest step ratio h_{n+1}/h_n for BDF2 (zero-stable below 1 + sqrt 2 = 2.414)
 MAX_RATIO = 2.0
 
-#: atol = 0 means AUTO_ATOL x rtol x the field's jump: the error stays relative to the
-#: distance from the bath down to 1 % of the jump (t99), absolute below that
-AUTO_ATOL = 1e-2
+#: the slack of the temperature bounds [bath, initial]: this x rtol x the jump of T
+BOUNDS_SLACK = 1e-2
+
+#: without a stop test (stop_tol = 0), atol = 0 means this x rtol x the jump
+AUTO_ATOL_NO_STOP = 1e-6
+
+
+def auto_atol(rtol: float, jump: float, stop_tol: float) -> float:
+    """The absolute error floor ``atol = 0`` stands for: ``rtol x stop_tol x jump``.
+
+    The error control then stays relative to the field's distance from its bath value
+    until the run's own stop test (every field within ``stop_tol`` of its bath value,
+    relative to the jump), and absolute only below it, where the run ends.  A floor of
+    ``1e-2 x rtol x jump`` (the first releases: relative down to t99 of the field) put
+    the dry disks' t99 of the volume 1.9-2.6 % early: near the swollen state
+    ``dJ/dmu`` is 3e3-3e4, so the last percent of the volume change happens while mu is
+    within 1e-4 of its jump, where that floor had already made the control absolute.
+    ``jump`` 0 (mu where only T jumps) counts as 1 kT.
+    """
+    level = stop_tol if stop_tol > 0 else AUTO_ATOL_NO_STOP
+    return rtol * level * (jump or 1.0)
 
 
 def order(scheme: str) -> int:
