@@ -353,15 +353,18 @@ def test_resume_refuses_a_fields_file_shorter_than_the_checkpoint(tmp_path, caps
     _one_line(code, err, "frames")
 
 
-def test_method1_kill_then_resume_repeats_the_run_exactly(tmp_path):
-    """The mechanics keeps its factorisation across steps; the runner drops it at each
-    checkpoint, so a run resumed from one repeats the original to the last bit."""
-    sets = _sets("mesh.order=2", "output.checkpoint_every=3")
+@pytest.mark.parametrize("transfer", ["linear", "constant"])
+def test_method1_kill_then_resume_repeats_the_run_exactly(tmp_path, transfer):
+    """The mechanics keeps its factorisations across steps.  At each checkpoint the runner
+    drops the drained ones and keeps the coupled step's, whose origin (x, T, dt, pivoting)
+    the checkpoint stores, so a run resumed from one rebuilds it and repeats the original to
+    the last bit (without the rebuild 21 of 28 history values differ)."""
+    sets = _sets("mesh.order=2", "output.checkpoint_every=3", f'solver.field_transfer="{transfer}"')
     ref = tmp_path / "ref"
     assert _cli(M1, "--out", str(ref), *sets).returncode == 0
     out = tmp_path / "run"
     # killed once the checkpoint of step 6 is complete (steps 0 and 3 before it): the resumed run
-    # starts step 7 with nothing kept, and so did the original (without the drop, row 8 differs)
+    # starts step 7 with the coupled factorisation rebuilt, the drained ones dropped as the original's
     r = _cli(M1, "--out", str(out), *sets, env={"SPLITGEL_TEST_KILL_AT": "manifest-renamed:3"})
     assert r.returncode == 137, r.stderr
     done = _cli("--out", str(out), "--resume")

@@ -170,6 +170,9 @@ class CoupledState:
     q_last: float = 0.0
     #: the controller's memory: the last accepted error norm (0: none yet)
     err_last: float = 0.0
+    #: where the mechanics' kept coupled factorisation was taken (x, T, dt, pivoting; None if
+    #: none is kept): a resumed run rebuilds it, so checkpoints need not drop it
+    kept: dict | None = field(default=None, repr=False)
     stats: StepStats = field(default_factory=StepStats)
     totals: dict = field(default_factory=lambda: {"cutbacks": 0, "fs_iterations": 0, "newton_iterations": 0,
                                                   "transport": 0.0, "mechanics assembly": 0.0,
@@ -191,13 +194,17 @@ class CoupledState:
         for i, p in enumerate(self.past):
             for k, v in p.items():
                 out[f"past{i}.{k}"] = v
+        if self.kept is not None:
+            out["kept.x"], out["kept.T"] = self.kept["x"], np.asarray(self.kept["T"])
         return out
 
     def scalars(self) -> dict:
         return {"t": self.t, "dt": self.dt, "step": self.step, "content0": self.content0,
                 "content": self.content, "inflow_integral": self.inflow_integral,
                 "past_t": list(self.past_t), "q_last": self.q_last, "err_last": self.err_last,
-                "totals": self.totals}
+                "totals": self.totals,
+                "kept": None if self.kept is None else {"dt": float(self.kept["dt"]),
+                                                        "pivoting": bool(self.kept["pivoting"])}}
 
     @classmethod
     def restore(cls, arrays: dict, meta: dict, fields: dict) -> CoupledState:
@@ -205,12 +212,17 @@ class CoupledState:
         past_t = tuple(float(t) for t in meta.get("past_t", ()))
         past = tuple({k.split(".", 1)[1]: v for k, v in arrays.items() if k.startswith(f"past{i}.")}
                      for i in range(len(past_t)))
+        kept = meta.get("kept")
+        if kept is not None and "kept.x" in arrays:
+            kept = {**kept, "x": arrays["kept.x"], "T": arrays["kept.T"]}
+        else:
+            kept = None
         return cls(t=meta["t"], dt=meta["dt"], step=meta["step"], u=arrays["u"], mu=arrays["mu"],
                    T=arrays["T"], fields=fields, content0=meta["content0"], content=meta["content"],
                    inflow_integral=meta["inflow_integral"], defect=arrays.get("defect"),
                    defect_step=arrays.get("defect_step"),
                    past_t=past_t, past=past, q_last=float(meta.get("q_last", 0.0)),
-                   err_last=float(meta.get("err_last", 0.0)), totals=dict(meta["totals"]))
+                   err_last=float(meta.get("err_last", 0.0)), totals=dict(meta["totals"]), kept=kept)
 
 
 @dataclass
@@ -328,6 +340,7 @@ class OperatorSplit:
     def run(self, state: CoupledState):
         """Yield ``(t, state)`` for the given state and after every accepted step."""
         c = self.control
+        self._restore_kept(state)
         yield state.t, state
         while state.t < c.t_end * (1 - 1e-12):
             if c.stop_tol > 0 and self.at_equilibrium(state):
@@ -343,6 +356,7 @@ class OperatorSplit:
                 state, self._kick = replace(state, u=state.u + kick, past=past), None
             new, stats, dt, err, k = self._attempt(state, dt)
             new.dt = self._next_dt(state, new, stats, dt, err, k)
+            new.kept = self._kept()
             self._record(new, stats, dt, err)
             state = new
             yield state.t, state
@@ -538,16 +552,38 @@ class OperatorSplit:
             return True
         return abs(state.q_last) * state.t / dt <= SETTLED * change
 
-    def forget_factorizations(self):
+    def forget_factorizations(self, keep_coupled=False):
         """Drop every kept factorisation and preconditioner (mechanics and transport).
 
         Kept ones make a step depend on the steps before it; :meth:`step` calls this at
         every ``control.refresh_every``-th state (the runner's checkpoints), so that a run
-        resumed from a checkpoint repeats the original bit for bit.
+        resumed from a checkpoint repeats the original bit for bit.  ``keep_coupled``
+        keeps the mechanics' coupled factorisation, which the state records
+        (``CoupledState.kept``) and a resumed run rebuilds (:meth:`_restore_kept`): about
+        half the coupled factorisations of a run were these refreshes (4^3 cube: 30 with
+        checkpoints every 10 steps, 17 without).
         """
         for port in (self.mech, self.solvent, self.heat):
-            if port is not None:
+            if port is None:
+                continue
+            if keep_coupled and port is self.mech and hasattr(port, "kept_factorization"):
+                port.forget_factorizations(keep_coupled=True)
+            else:
                 port.forget_factorizations()
+
+    def _kept(self) -> dict | None:
+        """Where the mechanics' kept coupled factorisation was taken (None if none is kept)."""
+        kept = getattr(self.mech, "kept_factorization", None)
+        return None if kept is None else kept()
+
+    def _restore_kept(self, state: CoupledState) -> None:
+        """Rebuild the coupled factorisation ``state.kept`` describes, unless one is kept (a
+        run resumed from a checkpoint takes its next steps with the factorisation the
+        original run had there)."""
+        if state.kept is None or self.solvent is None or self._kept() is not None:
+            return
+        balance = _Balance(self.solvent, float(state.kept["dt"]), state.fields["Jp"], None, self.control.tol)
+        self.mech.restore_factorization(state.kept, balance)
 
     # -- one step ------------------------------------------------------------
     def step(self, state: CoupledState, dt: float):
@@ -555,7 +591,8 @@ class OperatorSplit:
         every = self.control.refresh_every
         if every and state.step % every == 0:
             # this state may be a checkpoint: what follows it must not depend on what came before
-            self.forget_factorizations()
+            # but the state itself (which records the coupled factorisation's origin)
+            self.forget_factorizations(keep_coupled=True)
         coef = self._coefficients(state, dt)
         prev = state.past[0] if coef.bdf2 else None
         totals = dict(state.totals)

@@ -81,6 +81,57 @@ class CellConstant:
         return self._P
 
 
+def coupled_tangent(mech, transfer: PointValues, balance, T, x):
+    """The coupled Jacobian ``[[K, B], [-dt C, -dt A]]`` at ``x = (u, mu)`` (csc).
+
+    ``T`` is the temperature as :meth:`GelMechanics.residual` takes it, ``balance`` the
+    step's :class:`splitgel.coupling.ports.CellBalance`.
+    """
+    n, m = mech.ndofs, mech.nel
+    nel, nqp = mech.nel, mech.nqp
+    nvec = mech.gdofs.shape[1]
+    dt = float(balance.dt)
+    keep = sp.diags(mech.free.astype(float))
+    rows = np.repeat(mech.gdofs[:, None, :], nqp, axis=1).ravel()
+    cols = np.repeat(np.arange(nel * nqp), nvec)
+    crow = np.repeat(np.arange(nel), nvec)
+    u, mu = x[:n], x[n:]
+    mu_q = transfer.values(mu)
+    mech._config = u
+    K = mech.tangent(u, mu_q, T)
+    dV = mech.volume_derivative(u)  # (nel, nqp, nvec)
+    _, _, scale = mech._fields(mu_q, T)
+    bq = -dV * np.broadcast_to(scale, (nel, nqp))[:, :, None]
+    B = keep @ (sp.csr_matrix((bq.ravel(), (rows, cols)), shape=(n, nel * nqp)) @ transfer.jacobian(mu))
+    dJp = dV.sum(axis=1) / mech.dx.sum(axis=1)[:, None]  # d(cell mean of J')/du_e
+    C = sp.csr_matrix((dJp.ravel(), (crow, mech.gdofs.ravel())), shape=(m, n)) @ keep
+    A = balance.jacobian(mech.transport_fields(u), mu)
+    return sp.bmat([[K, B], [sp.diags(-dt * balance.storage) @ C, -dt * A]], format="csc")
+
+
+def kept_factorization(mech):
+    """Where the kept coupled factorisation was taken (None if none is kept): ``x``, ``T``,
+    ``dt`` and whether it pivots.  :func:`restore_factorization` rebuilds it from that."""
+    cache = mech._coupled_cache
+    if cache is None or cache.lu is None or getattr(mech, "_coupled_origin", None) is None:
+        return None
+    return {**mech._coupled_origin, "pivoting": bool(cache.lu.pivoting)}
+
+
+def restore_factorization(mech, transfer: PointValues, kept, T, balance):
+    """Rebuild the kept coupled factorisation described by ``kept`` (a checkpoint's copy of
+    :func:`kept_factorization`): the same matrix, factorised the same way, so that a resumed
+    run takes the steps the original took.  ``T`` is ``kept["T"]`` as the mechanics takes it
+    and ``balance`` a balance of step ``kept["dt"]``."""
+    x = np.asarray(kept["x"], float)
+    K = coupled_tangent(mech, transfer, balance, T, x)
+    cache = FactorCache(SymmetricLU, rate=KEPT_FACTOR_RATE, krylov=True)
+    cache.lu = SymmetricLU(K, pivoting=bool(kept["pivoting"]))
+    mech._coupled_cache = cache
+    mech._coupled_origin = {"x": x.copy(), "T": np.array(kept["T"], float, copy=True), "dt": float(kept["dt"])}
+    mech.counters["factorizations"] += 1
+
+
 def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance, looseness=1.0):
     """Newton on ``(u, mu)`` for the coupled step.
 
@@ -114,14 +165,7 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance, looseness=1.
     dt = float(balance.dt)
     volume = dt * balance.storage
     weights = np.concatenate([np.ones(n), r_tol / (looseness * balance.tol) / volume])
-    free_u = mech.free
-    keep = sp.diags(free_u.astype(float))
-    free = np.concatenate([free_u, np.ones(m, bool)])
-    nel, nqp = mech.nel, mech.nqp
-    nvec = mech.gdofs.shape[1]
-    rows = np.repeat(mech.gdofs[:, None, :], nqp, axis=1).ravel()
-    cols = np.repeat(np.arange(nel * nqp), nvec)
-    crow = np.repeat(np.arange(nel), nvec)
+    free = np.concatenate([mech.free, np.ones(m, bool)])
 
     def residual(x):
         u, mu = x[:n], x[n:]
@@ -132,19 +176,10 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance, looseness=1.
         return np.concatenate([r_u, -dt * r_mu]), None
 
     def tangent(x):
-        u, mu = x[:n], x[n:]
-        mu_q = transfer.values(mu)
-        mech._config = u
-        K = mech.tangent(u, mu_q, T)
-        dV = mech.volume_derivative(u)  # (nel, nqp, nvec)
-        _, _, scale = mech._fields(mu_q, T)
-        bq = -dV * np.broadcast_to(scale, (nel, nqp))[:, :, None]
-        B = keep @ (sp.csr_matrix((bq.ravel(), (rows, cols)), shape=(n, nel * nqp)) @ transfer.jacobian(mu))
-        dJp = dV.sum(axis=1) / mech.dx.sum(axis=1)[:, None]  # d(cell mean of J')/du_e
-        C = sp.csr_matrix((dJp.ravel(), (crow, mech.gdofs.ravel())), shape=(m, n)) @ keep
-        fields = mech.transport_fields(u)
-        A = balance.jacobian(fields, mu)
-        return sp.bmat([[K, B], [sp.diags(-dt * balance.storage) @ C, -dt * A]], format="csc")
+        # where the factorisation is taken: a checkpoint stores it so that a resumed run
+        # rebuilds the same one (restore_factorization)
+        mech._coupled_origin = {"x": x.copy(), "T": np.array(T, float, copy=True), "dt": dt}
+        return coupled_tangent(mech, transfer, balance, T, x)
 
     if mech._coupled_cache is None:
         mech._coupled_cache = FactorCache(SymmetricLU, rate=KEPT_FACTOR_RATE, krylov=True)
@@ -158,4 +193,5 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance, looseness=1.
     return res, x[n:].copy()
 
 
-__all__ = ["CellConstant", "NewtonResult", "PointValues", "solve_coupled"]
+__all__ = ["CellConstant", "NewtonResult", "PointValues", "coupled_tangent", "kept_factorization",
+           "restore_factorization", "solve_coupled"]

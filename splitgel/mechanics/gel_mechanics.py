@@ -174,6 +174,8 @@ class GelMechanics:
         self.reuse_factorization(reuse_factorization)
         #: the kept factorisation of the coupled (u, mu) system (mechanics.coupled)
         self._coupled_cache = None
+        #: where the kept coupled factorisation was taken (x, T, dt; see mechanics.coupled)
+        self._coupled_origin = None
         #: the last displacement's (u, F, F') (see :meth:`kinematics`)
         self._kinematics = None
 
@@ -369,16 +371,18 @@ class GelMechanics:
         return E + (self.contact.energy(u) if self.contact is not None else 0.0)
 
     # -- solve ----------------------------------------------------------------------
-    def forget_factorizations(self):
+    def forget_factorizations(self, keep_coupled=False):
         """Drop the kept tangent factorisation or AMG hierarchy (the next solve starts afresh).
 
         The transient driver calls this before every step that starts at a checkpoint
         step, so that the steps after it depend on the checkpointed state alone (a
         resumed run repeats the original bit for bit), and after a failed step.
+        ``keep_coupled``: keep the coupled step's factorisation (a checkpoint stores where
+        it was taken, :meth:`kept_factorization`, and a resumed run rebuilds it).
         """
         if self._factors is not None:
             self._factors.clear()
-        if self._coupled_cache is not None:
+        if self._coupled_cache is not None and not keep_coupled:
             self._coupled_cache.clear()
         forget = getattr(self.solve_linear, "forget", None)
         if forget is not None:
@@ -564,6 +568,19 @@ class GelMechanics:
         from .coupled import CellConstant, solve_coupled
 
         return solve_coupled(self, CellConstant(self.nel, self.nqp), mu0, T, u0, balance, looseness)
+
+    def kept_factorization(self):
+        """Where the kept coupled factorisation was taken, or None (see
+        :func:`splitgel.mechanics.coupled.kept_factorization`)."""
+        from .coupled import kept_factorization
+
+        return kept_factorization(self)
+
+    def restore_factorization(self, kept, balance):
+        """Rebuild the coupled factorisation a checkpoint describes (cell-constant mu)."""
+        from .coupled import CellConstant, restore_factorization
+
+        restore_factorization(self, CellConstant(self.nel, self.nqp), kept, kept["T"], balance)
 
     def quadrature_F(self, u):
         """Full ``F`` (3, 3, nel, nqp) at quadrature points, for the material law."""

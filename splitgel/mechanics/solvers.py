@@ -106,12 +106,25 @@ class SymmetricLU:
     K : sparse matrix
     stats : dict, optional
         Solver counters; ``factorizations`` is counted here (the fallback too).
+    pivoting : bool or None
+        Rebuild a factorisation whose variant is known (a kept one restored from a
+        checkpoint): True factorises with COLAMD and partial pivoting, False in symmetric
+        mode without the first solve's check; None (default) decides as above.
+
+    Attributes
+    ----------
+    pivoting : bool
+        Whether this factorisation is the pivoting one.
     """
 
-    def __init__(self, K, stats=None):
+    def __init__(self, K, stats=None, pivoting=None):
         self.A = sp.csc_matrix(K)
         self.stats = stats
-        self.checked = False
+        self.checked = pivoting is not None
+        self.pivoting = False
+        if pivoting:
+            self._pivoting()
+            return
         self._count()
         try:
             self.lu = spla.splu(self.A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
@@ -126,7 +139,7 @@ class SymmetricLU:
     def _pivoting(self):
         self._count()
         self.lu = spla.splu(self.A, permc_spec="COLAMD")
-        self.checked = True
+        self.checked = self.pivoting = True
 
     def solve(self, b):
         x = self.lu.solve(b)

@@ -73,6 +73,13 @@ class FieldTransfer:
         return solve_coupled(self.mech, _Reconstructed(self), mu0, self._at_points(T, self.T_bath), u0,
                              balance, looseness)
 
+    def restore_factorization(self, kept, balance):
+        """Rebuild the coupled factorisation a checkpoint describes, mu reconstructed as in
+        :meth:`solve_coupled` (``kept["T"]`` is already at the quadrature points)."""
+        from ..mechanics.coupled import restore_factorization
+
+        restore_factorization(self.mech, _Reconstructed(self), kept, kept["T"], balance)
+
     def cell_fields(self, u, mu, T):
         return self.mech.cell_fields(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
 
