@@ -111,6 +111,8 @@ class ToySolvent:
     def __init__(self, n, mu_bath=0.0, J0=J0, report_inflow=True):
         self.n, self.mu_bath, self.J0, self.report_inflow = n, mu_bath, J0, report_inflow
         self.dx = 1.0 / n
+        #: the SolventPort's cell volumes (content = sum(cell_measure * J'))
+        self.cell_measure = np.full(n, self.dx)
         self.calls = 0
 
     def _faces(self, M):

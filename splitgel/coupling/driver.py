@@ -134,8 +134,12 @@ class StepStats:
     inflow: float | None = None
 
 
+#: atol = 0: the error control is relative down to this fraction of the change (t99) of mu or
+#: of the swelling it drives, whichever is smaller (see OperatorSplit._mu_atol)
+T99_FLOOR = 1e-2
+
 #: the error test of mu ignores errors below this many times the mu the balance tolerance
-#: resolves (see OperatorSplit._mu_resolution)
+#: resolves (see OperatorSplit._mu_atol)
 NOISE_FLOOR = 10.0
 
 #: the stop test also waits until the solvent content moves by at most this fraction of
@@ -469,24 +473,40 @@ class OperatorSplit:
         for name, y_old, y_new, bath, atol, jump in checks:
             values = [y_old] + [p[name] for p in old.past][: npts - 1]
             lte = factor * (y_new - predict(times, values, new.t))
-            atol = atol if atol > 0 else auto_atol(c.rtol, jump, c.stop_tol)
             if name == "mu":
-                atol = np.maximum(atol, self._mu_resolution(new))
+                atol = self._mu_atol(new, atol)
+            else:
+                atol = atol if atol > 0 else auto_atol(c.rtol, jump, c.stop_tol)
             err = max(err, error_norm(lte, y_old, y_new, bath, c.rtol, atol))
         return err, npts
 
-    def _mu_resolution(self, state: CoupledState) -> np.ndarray:
-        """Per cell, the mu error that :data:`NOISE_FLOOR` times the balance tolerance leaves.
+    def _mu_atol(self, state: CoupledState, atol: float) -> np.ndarray:
+        """Per cell, the absolute error floor of mu (kT): ``time.atol``, or for ``atol = 0``
+        ``max(rtol stop_tol jump, min(1e-2 rtol jump, 1e-2 rtol |dJ'| / (dJ'/dmu)))``, and
+        never below the noise of the step's solve.
 
-        A step's solve meets its balance to ``time.tol`` (J' units) per cell, so mu is known
-        to about ``tol / (dJ'/dmu)`` (``dJ'/dmu`` = the fixed-stress capacity times J'/J):
-        an error test below that measures the solve's noise, not the scheme's error.  Near
-        the swollen state of a dry start (``dJ/dmu`` ~ 3e4) this is 4e-13 kT, and without
-        this floor the split's late steps were cut to a fifth of the coupled Newton's.
+        The middle term keeps the control relative to the distance from the bath down to
+        1 % of the change (t99) of whichever is smaller, mu or the swelling it drives: of
+        mu (``jump``) in a gel whose J' follows mu about linearly, of the mean change of J'
+        so far (``|dJ'|``) where the swollen gel is so flat in mu (the dry start:
+        ``dJ/dmu`` from 3e-4 to 3e4) that the last percent of the swelling happens while mu
+        is within 1e-5 of its jump.  The noise: a solve meets its balance to ``time.tol``
+        (J' units) per cell, so mu is known to about ``tol / (dJ'/dmu)``; below
+        :data:`NOISE_FLOOR` times that, an error test measures the solve, not the scheme
+        (without it the split's late steps on the dry disk were cut to a fifth of the
+        coupled Newton's).
         """
+        c = self.control
         f = state.fields
         cap = np.abs(law.capacity(f["J"], f["Ibar"], state.T, self.gel)) * np.asarray(f["Jp"]) / np.asarray(f["J"])
-        return NOISE_FLOOR * self.control.tol / np.maximum(cap, 1e-300)
+        cap = np.maximum(cap, 1e-300)
+        noise = NOISE_FLOOR * c.tol / cap
+        if atol > 0:
+            return np.maximum(atol, noise)
+        jump = self.mu_scale or 1.0
+        moved = abs(state.content - state.content0) / float(np.sum(self.solvent.cell_measure))
+        relative = np.minimum(T99_FLOOR * c.rtol * jump, T99_FLOOR * c.rtol * moved / cap)
+        return np.maximum(np.maximum(auto_atol(c.rtol, jump, c.stop_tol), relative), noise)
 
     def _out_of_bounds(self, new: CoupledState, dt: float) -> str | None:
         """Why ``new.T`` leaves [bath, initial] (None if it does not): such a step is too large."""

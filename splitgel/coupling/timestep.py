@@ -50,16 +50,13 @@ AUTO_ATOL_NO_STOP = 1e-6
 
 
 def auto_atol(rtol: float, jump: float, stop_tol: float) -> float:
-    """The absolute error floor ``atol = 0`` stands for: ``rtol x stop_tol x jump``.
+    """The absolute error floor below which nothing matters: ``rtol x stop_tol x jump``.
 
-    The error control then stays relative to the field's distance from its bath value
-    until the run's own stop test (every field within ``stop_tol`` of its bath value,
-    relative to the jump), and absolute only below it, where the run ends.  A floor of
-    ``1e-2 x rtol x jump`` (the first releases: relative down to t99 of the field) put
-    the dry disks' t99 of the volume 1.9-2.6 % early: near the swollen state
-    ``dJ/dmu`` is 3e3-3e4, so the last percent of the volume change happens while mu is
-    within 1e-4 of its jump, where that floor had already made the control absolute.
-    ``jump`` 0 (mu where only T jumps) counts as 1 kT.
+    Errors of the field that small are below what the run's own stop test (every field
+    within ``stop_tol`` of its bath value, relative to the jump) ignores.  It is the
+    floor of T for ``atol_T = 0``, and the lowest floor of mu (the driver's
+    ``OperatorSplit._mu_atol`` raises it where the swelling allows).  ``jump`` 0 (mu where
+    only T jumps) counts as 1.
     """
     level = stop_tol if stop_tol > 0 else AUTO_ATOL_NO_STOP
     return rtol * level * (jump or 1.0)
