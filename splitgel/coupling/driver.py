@@ -476,7 +476,8 @@ class OperatorSplit:
             if name == "mu":
                 atol = self._mu_atol(new, atol)
             else:
-                atol = atol if atol > 0 else auto_atol(c.rtol, jump, c.stop_tol)
+                # T follows no flat relation as mu does near the swollen state: relative down to t99
+                atol = atol if atol > 0 else T99_FLOOR * c.rtol * (jump or 1.0)
             err = max(err, error_norm(lte, y_old, y_new, bath, c.rtol, atol))
         return err, npts
 

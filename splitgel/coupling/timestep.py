@@ -53,10 +53,9 @@ def auto_atol(rtol: float, jump: float, stop_tol: float) -> float:
     """The absolute error floor below which nothing matters: ``rtol x stop_tol x jump``.
 
     Errors of the field that small are below what the run's own stop test (every field
-    within ``stop_tol`` of its bath value, relative to the jump) ignores.  It is the
-    floor of T for ``atol_T = 0``, and the lowest floor of mu (the driver's
-    ``OperatorSplit._mu_atol`` raises it where the swelling allows).  ``jump`` 0 (mu where
-    only T jumps) counts as 1.
+    within ``stop_tol`` of its bath value, relative to the jump) ignores: the lowest
+    floor of mu for ``atol = 0`` (the driver's ``OperatorSplit._mu_atol`` raises it
+    where the swelling allows).  ``jump`` 0 (mu where only T jumps) counts as 1.
     """
     level = stop_tol if stop_tol > 0 else AUTO_ATOL_NO_STOP
     return rtol * level * (jump or 1.0)

@@ -75,7 +75,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                            'Euler) or "euler" (implicit Euler, first order; for comparison)'),
         "rtol": (3e-4, "local error per step relative to the field's (mu, T) RMS distance from its bath value; "
                        "0 = no error control (steps sized by max_change alone). See docs/accuracy.md"),
-        "atol": (0.0, "absolute error floor for mu (kT); 0 = 1e-2 x rtol x the jump of mu"),
+        "atol": (0.0, "absolute error floor for mu (kT); 0 = relative control down to 1 % of the change of mu "
+                      "or of the swelling it drives, whichever is smaller (docs/accuracy.md)"),
         "atol_T": (0.0, "absolute error floor for T (K); 0 = 1e-2 x rtol x the jump of T"),
         "dt_max": (0.05, "largest step (tbar): a safety limit, not the accuracy knob"),
         "growth": (1.5, "largest step growth factor (BDF2: at most 2)"),
@@ -101,7 +102,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "max_steps": (100000, "accepted steps at most (0: no limit); a run that creeps at tiny steps stops "
                               "with a diagnosis instead of running for ever"),
         "stop_tol": (1e-5, "stop once every transport field is within stop_tol of its bath value, relative "
-                           "to the initial jump (0: run to time.end)"),
+                           "to the initial jump, and the solvent content moves by at most 1e-3 of its change "
+                           "so far per unit log t (0: run to time.end)"),
     },
     "solver": {
         "linear": ("auto", 'mechanics linear solver: "auto" (by size: a direct factorisation below about 40k '
