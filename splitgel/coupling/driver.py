@@ -561,11 +561,11 @@ class OperatorSplit:
         ``log t`` (``|q| t / dt``) is at most :data:`SETTLED` of its change so far.
 
         mu near the bath does not mean the volume is there: from the dry state the swollen
-        gel is so flat in mu (dJ/dmu ~ 3e4 for B07) that mu within 1e-5 of its jump leaves
-        6 % of the swelling to come.  A late relaxation with time constant tau changes the
-        content per unit ``log t`` by ``t / tau`` times what is left, so this test holds
-        what is left to below ``SETTLED``; at the stop test of a usual scene it is 1e-4 or
-        less and does not bind.
+        gel is so flat in mu (dJ/dmu ~ 3e3-3e4) that with mu within 1e-5 of its jump 0.4-1 %
+        of the swelling is still to come (the coarse B03 disk of the tests, the shipped B07).
+        A late relaxation with time constant tau changes the content per unit ``log t`` by
+        ``t / tau`` times what is left, so this test holds what is left to below
+        ``SETTLED``; at the stop test of a usual scene it is 1e-4 or less and does not bind.
         """
         change = abs(state.content - state.content0)
         dt = state.stats.dt or state.dt

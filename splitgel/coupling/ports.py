@@ -58,7 +58,13 @@ class CellBalance(Protocol):
 
 
 class MechanicsPort(Protocol):
-    """Quasi-static equilibrium at given cell fields mu and T."""
+    """Quasi-static equilibrium at given cell fields mu and T.
+
+    Optional (the driver asks with ``hasattr``): ``kept_factorization()``, where the kept
+    coupled factorisation was taken (a dict of arrays and scalars, or None), with
+    ``restore_factorization(kept, balance)`` to rebuild it on resume and
+    ``forget_factorizations(keep_coupled=True)`` to keep it at a checkpoint step.
+    """
 
     #: True for a stand-in that does not move (no mechanics in the scene): nothing to iterate with
     frozen: bool
