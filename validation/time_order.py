@@ -11,7 +11,12 @@ Both schemes run with their local error control (``time.rtol`` swept, ``time.sch
   against the series, at every accepted step;
 * the method-1 cube (``studies/cube_method1.toml``, 4^3 Q1; quick: 2^3) against its
   own run at the tightest tolerance: t50, t90, t99 of the volume and of the stretch
-  at probes B, C and D.
+  at probes B, C and D;
+* the dry disk (``studies/dry_disk_B03.toml``, 10 x 4 cells; quick: 5 x 2), from the dry
+  state to the analytic free swelling, against its own run at the tightest tolerance:
+  t50, t90, t99 of the volume.  mu jumps by about 6 kT where the capacity is 3e-4, and
+  the last percent of the swelling comes while mu is within 1e-5 of its jump: the
+  error control's hardest start.
 
 Each row's ``error`` is the total error against the reference (mesh and time); its
 ``time_error`` is against the same mesh at the tightest BDF2 tolerance, so the mesh's
@@ -145,6 +150,28 @@ def _cube_rows(n, order, rtols, workdir):
     return rows, runs
 
 
+def _disk_rows(cells, rtols, workdir):
+    from splitgel.equilibrium import free_swelling
+    from splitgel.scene import gel_of
+
+    J0 = 1.0001 ** 3
+    rows, runs = [], {}
+    for scheme, tols in (("euler", rtols[:-1]), ("bdf2", rtols)):
+        for rtol in tols:
+            sets = [f"mesh.cells=[{cells[0]}, {cells[1]}]", f'time.scheme="{scheme}"', f"time.rtol={rtol}",
+                    "time.max_change=1.0"]
+            h, s, wall = _run("dry_disk_B03", sets, workdir / f"disk_{scheme}_{rtol}")
+            if not runs:
+                (eq,) = [q for q in free_swelling(gel_of(_scene("dry_disk_B03", sets)), 0.0).states_at(297.0)
+                         if q.stable]
+                v_final = eq.J / J0
+            runs[(scheme, rtol)] = fraction_times(h["tbar"], h["volume_ratio"], v_final)
+            rows.append({"series": f"dry disk {cells[0]}x{cells[1]} {scheme}", "case": "dry disk",
+                         "scheme": scheme, "rtol": rtol, "steps": s["steps"], "wall_time_s": wall,
+                         "mass_error": s.get("mass_error")})
+    return rows, runs
+
+
 def _time_errors(rows, runs, metric):
     """``time_error`` of every row against the tightest BDF2 run of its case (returned)."""
     best = min((k for k in runs if k[0] == "bdf2"), key=lambda k: k[1])
@@ -181,13 +208,14 @@ def run(out: Path, quick: bool = False):
                  ("layer method2", lambda: _layer_rows("method2", rtols + [tight], work), _rel),
                  ("heat cube", lambda: _heat_rows(4 if quick else 8, rtols + [tight], work),
                   lambda a, b: float(np.max(np.abs(np.interp(b[0], a[0], a[1]) - b[1])))),
-                 ("cube m1", lambda: _cube_rows(2 if quick else 4, 1, rtols + [tight], work), _rel)]
+                 ("cube m1", lambda: _cube_rows(2 if quick else 4, 1, rtols + [tight], work), _rel),
+                 ("dry disk", lambda: _disk_rows((5, 2) if quick else (10, 4), rtols + [tight], work), _rel)]
         for name, make, metric in cases:
             case_rows, runs = make()
             floor = _time_errors(case_rows, runs, metric)
             case_rows = [r for r in case_rows if r is not floor]
             for r in case_rows:
-                r["mesh_floor"] = floor["error"] if name != "cube m1" else float("nan")
+                r["mesh_floor"] = floor["error"] if name not in ("cube m1", "dry disk") else float("nan")
             for scheme in ("euler", "bdf2"):
                 orders[(name, scheme)] = _order(case_rows, scheme)
             rows += case_rows
@@ -195,8 +223,8 @@ def run(out: Path, quick: bool = False):
     text = "; ".join(f"{case} {scheme} {orders[(case, scheme)]:.2f}" for case, scheme in orders)
     ok = all(orders[(c, "bdf2")] > 1.6 for c, _ in orders)
     summary = (f"observed orders (slope of time error against accepted steps): {text}. 'error' is against the "
-               "reference (layers: the 1-D reference, t50/t90/t99; heat cube: the product series at D; cube: "
-               "its tightest run), 'time_error' against the same mesh at the tightest BDF2 tolerance, "
+               "reference (layers: the 1-D reference, t50/t90/t99; heat cube: the product series at D; cube and "
+               "dry disk: their tightest runs), 'time_error' against the same mesh at the tightest BDF2 tolerance, "
                "'mesh_floor' the tightest run's own error.")
     return Report(NAME, rows, summary=summary, passed=ok, extra_figures=[figure])
 
