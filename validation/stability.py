@@ -249,14 +249,18 @@ def run_case(case: dict, out: Path, timeout: float = 600.0) -> dict:
     from splitgel.scene import load_scene
 
     scene = load_scene(STUDIES / case["scene"], case["sets"])
-    args = [sys.executable, "-m", "splitgel", "run", str(STUDIES / case["scene"]), "--out", str(out), "--quiet"]
+    # SIGINT at the default disposition in the child (a parent started in the background by a
+    # shell ignores it, and the child would inherit that and never write its summary), set by
+    # the child's first statement: a preexec_fn would run Python in the forked child of this
+    # threaded parent (the cases run from a thread pool), which Python does not support (it
+    # printed "Exception ignored in: _after_fork ... SystemError" for every case)
+    child = ("import runpy, signal; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+             "runpy.run_module('splitgel', run_name='__main__', alter_sys=True)")
+    args = [sys.executable, "-c", child, "run", str(STUDIES / case["scene"]), "--out", str(out), "--quiet"]
     for s in case["sets"]:
         args += ["--set", s]
     t0 = time.perf_counter()
-    # SIGINT at the default disposition in the child (a parent started in the background by a
-    # shell ignores it, and the child would inherit that and never write its summary)
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     timed_out = False
     try:
         stdout, stderr = proc.communicate(timeout=timeout)
