@@ -62,8 +62,9 @@ def test_dry_start_times_are_right_at_the_default_tolerance(tmp_path):
     """t50 / t90 / t99 of the swelling at the default ``time.rtol`` against ``rtol = 1e-6``.
 
     The swollen gel is so flat in mu (dJ/dmu = 3.2e3 at mu = 0) that the last percent of the
-    swelling happens while mu is within 1e-4 of its jump: an absolute error floor of 1e-2 x
-    rtol x the jump (the first releases) put t99 1.9 % early on the shipped mesh, 1.6 % on this one.
+    swelling happens while mu is within about 1e-4 of its jump: an absolute error floor of
+    1e-2 x rtol x the jump (the first releases) put t99 1.9 % early on the shipped mesh, and
+    fails this test on this one (-0.54 %).
     """
     base = {"mesh.cells": [5, 2], "output.xdmf": False, "output.figures": False}
     runs = {}
@@ -77,7 +78,8 @@ def test_dry_start_times_are_right_at_the_default_tolerance(tmp_path):
 
 def test_the_stop_test_waits_for_the_content_to_settle(tmp_path):
     """With the default ``stop_tol = 1e-5``, mu is within 1e-5 of its 6-kT jump while the
-    volume still has about 1.5 % to go (dJ/dmu = 3.2e3): the content check keeps the run going."""
+    volume still has 0.38 % to go (dJ/dmu = 3.2e3; measured without the content check, which
+    keeps the run going)."""
     sets = {"mesh.cells": [5, 2], "output.xdmf": False, "output.figures": False, "time.stop_tol": 1e-5}
     scene = splitgel.load_scene(SCENE, sets)
     (state,) = [s for s in free_swelling(gel_of(scene), 0.0).states_at(297.0) if s.stable]

@@ -221,8 +221,8 @@ def test_time_order_heat_rows_run_and_bdf2_beats_euler(tmp_path):
 
 
 def test_auto_atol_follows_the_stop_test():
-    """``atol = 0`` is ``rtol x stop_tol x jump`` (relative control down to the stop test),
-    ``1e-6`` in place of ``stop_tol`` without one, and a zero jump counts as 1."""
+    """The lowest error floor (below what the stop test ignores) is ``rtol x stop_tol x jump``,
+    ``1e-6`` in place of ``stop_tol`` without a stop test, and a zero jump counts as 1."""
     from splitgel.coupling.timestep import AUTO_ATOL_NO_STOP, auto_atol
 
     assert auto_atol(3e-4, 8.0, 1e-9) == pytest.approx(3e-4 * 1e-9 * 8.0, rel=1e-15)
