@@ -50,14 +50,6 @@ def test_dry_disk_reaches_the_analytic_free_swelling_state(tmp_path):
     assert abs(s["mass_error"]) < 1e-8
 
 
-def _t_fraction(h, frac):
-    """Time at which volume_ratio has covered ``frac`` of its change (linear between rows)."""
-    t, v = h["tbar"].to_numpy(), h["volume_ratio"].to_numpy()
-    target = v[0] + frac * (v[-1] - v[0])
-    i = int(np.argmax(v >= target))
-    return t[i - 1] + (t[i] - t[i - 1]) * (target - v[i - 1]) / (v[i] - v[i - 1])
-
-
 def test_dry_start_times_are_right_at_the_default_tolerance(tmp_path):
     """t50 / t90 / t99 of the swelling at the default ``time.rtol`` against ``rtol = 1e-6``.
 
@@ -71,9 +63,12 @@ def test_dry_start_times_are_right_at_the_default_tolerance(tmp_path):
     for name, rtol in (("default", None), ("tight", 1e-6)):
         sets = dict(base) if rtol is None else {**base, "time.rtol": rtol}
         runs[name] = splitgel.run(splitgel.load_scene(SCENE, sets), out=tmp_path / name, quiet=True)
-    for frac in (0.5, 0.9, 0.99):
-        ref = _t_fraction(runs["tight"].history, frac)
-        assert _t_fraction(runs["default"].history, frac) == pytest.approx(ref, rel=2e-3), frac
+    from dry_disk_mesh import fraction_times  # studies/: the dry-disk study's t_p
+
+    got, ref = (fraction_times(runs[k].history["tbar"], runs[k].history["volume_ratio"], (0.5, 0.9, 0.99))
+                for k in ("default", "tight"))
+    for frac in ref:
+        assert got[frac] == pytest.approx(ref[frac], rel=2e-3), frac
 
 
 def test_the_stop_test_waits_for_the_content_to_settle(tmp_path):

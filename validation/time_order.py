@@ -155,16 +155,14 @@ def _disk_rows(cells, rtols, workdir):
     from splitgel.scene import gel_of
 
     J0 = 1.0001 ** 3
+    (eq,) = [q for q in free_swelling(gel_of(_scene("dry_disk_B03", [])), 0.0).states_at(297.0) if q.stable]
+    v_final = eq.J / J0
     rows, runs = [], {}
     for scheme, tols in (("euler", rtols[:-1]), ("bdf2", rtols)):
         for rtol in tols:
             sets = [f"mesh.cells=[{cells[0]}, {cells[1]}]", f'time.scheme="{scheme}"', f"time.rtol={rtol}",
                     "time.max_change=1.0"]
             h, s, wall = _run("dry_disk_B03", sets, workdir / f"disk_{scheme}_{rtol}")
-            if not runs:
-                (eq,) = [q for q in free_swelling(gel_of(_scene("dry_disk_B03", sets)), 0.0).states_at(297.0)
-                         if q.stable]
-                v_final = eq.J / J0
             runs[(scheme, rtol)] = fraction_times(h["tbar"], h["volume_ratio"], v_final)
             rows.append({"series": f"dry disk {cells[0]}x{cells[1]} {scheme}", "case": "dry disk",
                          "scheme": scheme, "rtol": rtol, "steps": s["steps"], "wall_time_s": wall,

@@ -43,7 +43,6 @@ from ..material import law
 from ..material.params import Gel
 from ..scene.defaults import DEFAULTS
 from .timestep import (
-    BOUNDS_SLACK,
     MAX_RATIO,
     Coefficients,
     Controller,
@@ -476,10 +475,17 @@ class OperatorSplit:
             if name == "mu":
                 atol = self._mu_atol(new, atol)
             else:
-                # T follows no flat relation as mu does near the swollen state: relative down to t99
-                atol = atol if atol > 0 else T99_FLOOR * c.rtol * (jump or 1.0)
+                atol = self._T_atol(jump or 1.0)
             err = max(err, error_norm(lte, y_old, y_new, bath, c.rtol, atol))
         return err, npts
+
+    def _T_atol(self, scale: float) -> float:
+        """The absolute error floor of T (K): ``time.atol_T``, or for ``atol_T = 0``
+        :data:`T99_FLOOR` x rtol x ``scale`` (the jump of T): T follows no flat relation as
+        mu does near the swollen state, so relative control down to t99 suffices.  It is also
+        the slack of the bounds [bath, initial] (:meth:`_out_of_bounds`)."""
+        c = self.control
+        return c.atol_T if c.atol_T > 0 else T99_FLOOR * c.rtol * scale
 
     def _mu_atol(self, state: CoupledState, atol: float) -> np.ndarray:
         """Per cell, the absolute error floor of mu (kT): ``time.atol``, or for ``atol = 0``
@@ -513,10 +519,9 @@ class OperatorSplit:
         """Why ``new.T`` leaves [bath, initial] (None if it does not): such a step is too large."""
         if self.heat is None or self.T_bath is None or self.T_init is None:
             return None
-        c = self.control
         lo, hi = sorted((float(self.T_bath), float(np.max(self.T_init))))
         # "up to the tolerance": the local error allowed in a cell at the bath value
-        slack = (c.atol_T or BOUNDS_SLACK * c.rtol * self.T_scale) + 1e-9 * max(self.T_scale, 1.0)
+        slack = self._T_atol(self.T_scale) + 1e-9 * max(self.T_scale, 1.0)
         T = np.asarray(new.T)
         bad = np.flatnonzero((T < lo - slack) | (T > hi + slack))
         if bad.size == 0:

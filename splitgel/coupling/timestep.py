@@ -42,9 +42,6 @@ import numpy as np
 #: largest step ratio h_{n+1}/h_n for BDF2 (zero-stable below 1 + sqrt 2 = 2.414)
 MAX_RATIO = 2.0
 
-#: the slack of the temperature bounds [bath, initial]: this x rtol x the jump of T
-BOUNDS_SLACK = 1e-2
-
 #: without a stop test (stop_tol = 0), atol = 0 means this x rtol x the jump
 AUTO_ATOL_NO_STOP = 1e-6
 

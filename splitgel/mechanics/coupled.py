@@ -81,6 +81,17 @@ class CellConstant:
         return self._P
 
 
+def _index_maps(mech):
+    """The coupled blocks' sparsity maps (free-dof mask; B's rows and columns; C's rows), made
+    once per mechanics: they depend on the mesh alone."""
+    if mech._coupled_index is None:
+        nel, nqp, nvec = mech.nel, mech.nqp, mech.gdofs.shape[1]
+        mech._coupled_index = (sp.diags(mech.free.astype(float)),
+                               np.repeat(mech.gdofs[:, None, :], nqp, axis=1).ravel(),
+                               np.repeat(np.arange(nel * nqp), nvec), np.repeat(np.arange(nel), nvec))
+    return mech._coupled_index
+
+
 def coupled_tangent(mech, transfer: PointValues, balance, T, x):
     """The coupled Jacobian ``[[K, B], [-dt C, -dt A]]`` at ``x = (u, mu)`` (csc).
 
@@ -89,12 +100,8 @@ def coupled_tangent(mech, transfer: PointValues, balance, T, x):
     """
     n, m = mech.ndofs, mech.nel
     nel, nqp = mech.nel, mech.nqp
-    nvec = mech.gdofs.shape[1]
     dt = float(balance.dt)
-    keep = sp.diags(mech.free.astype(float))
-    rows = np.repeat(mech.gdofs[:, None, :], nqp, axis=1).ravel()
-    cols = np.repeat(np.arange(nel * nqp), nvec)
-    crow = np.repeat(np.arange(nel), nvec)
+    keep, rows, cols, crow = _index_maps(mech)
     u, mu = x[:n], x[n:]
     mu_q = transfer.values(mu)
     mech._config = u

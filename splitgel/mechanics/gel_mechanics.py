@@ -176,6 +176,8 @@ class GelMechanics:
         self._coupled_cache = None
         #: where the kept coupled factorisation was taken (x, T, dt; see mechanics.coupled)
         self._coupled_origin = None
+        #: the coupled blocks' sparsity maps (mechanics.coupled._index_maps)
+        self._coupled_index = None
         #: the last displacement's (u, F, F') (see :meth:`kinematics`)
         self._kinematics = None
 
