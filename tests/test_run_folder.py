@@ -353,13 +353,23 @@ def test_resume_refuses_a_fields_file_shorter_than_the_checkpoint(tmp_path, caps
     _one_line(code, err, "frames")
 
 
-@pytest.mark.parametrize("transfer", ["linear", "constant"])
-def test_method1_kill_then_resume_repeats_the_run_exactly(tmp_path, transfer):
+def _have_pardiso():
+    from splitgel.mechanics import available_solvers
+
+    return "pardiso" in available_solvers()
+
+
+@pytest.mark.parametrize("transfer, linear", [
+    ("linear", "superlu"), ("constant", "superlu"),
+    pytest.param("linear", "pardiso", marks=pytest.mark.skipif(not _have_pardiso(), reason="pypardiso not installed"))])
+def test_method1_kill_then_resume_repeats_the_run_exactly(tmp_path, transfer, linear):
     """The mechanics keeps its factorisations across steps.  At each checkpoint the runner
-    drops the drained ones and keeps the coupled step's, whose origin (x, T, dt, pivoting)
-    the checkpoint stores, so a run resumed from one rebuilds it and repeats the original to
-    the last bit (without the rebuild 21 of 28 history values differ)."""
-    sets = _sets("mesh.order=2", "output.checkpoint_every=3", f'solver.field_transfer="{transfer}"')
+    drops the drained ones and keeps the coupled step's, whose origin (x, T, dt, pivoting,
+    backend) the checkpoint stores, so a run resumed from one rebuilds it and repeats the
+    original to the last bit (without the rebuild 21 of 28 history values differ).  With
+    PARDISO too: its factorisations are made in conditional-reproducibility mode."""
+    sets = _sets("mesh.order=2", "output.checkpoint_every=3", f'solver.field_transfer="{transfer}"',
+                 f'solver.linear="{linear}"')
     ref = tmp_path / "ref"
     assert _cli(M1, "--out", str(ref), *sets).returncode == 0
     out = tmp_path / "run"

@@ -89,13 +89,12 @@ def test_pardiso_falls_back_on_error(monkeypatch):
     K = sp.csr_matrix(np.array([[2.0, 1.0], [1.0, 2.0]]))
     b = np.array([1.0, 0.0])
     solve = get_solver("pardiso")
-    solve(K, b)  # creates the shared PyPardisoSolver
 
-    def boom(A, b):
+    def boom(self, phase, A, b=None):
         raise RuntimeError("simulated PARDISO failure")
-    monkeypatch.setattr(solvers._PARDISO, "_call_pardiso", boom)
-    monkeypatch.setattr(solvers._PARDISO, "solve", boom)
+    monkeypatch.setattr(solvers._PardisoHandle, "call", boom)
     np.testing.assert_allclose(K @ solve(K, b), b, atol=1e-14)
+    assert solve.stats["direct_fallbacks"] == 1
 
 
 @pytest.mark.skipif("pardiso" not in available_solvers(), reason="pypardiso not installed")
@@ -104,19 +103,78 @@ def test_pardiso_reuses_analysis_and_stays_exact(systems):
     solve = get_solver("pardiso")
     solvers.release_pardiso()
     x1 = solve(K, b)
-    key = solvers._PARDISO_PATTERN
+    key = solvers._DRAINED.pattern
     assert key is not None
     K2 = sp.csr_matrix(K, copy=True)
     rows = np.repeat(np.arange(K2.shape[0]), np.diff(K2.indptr))
     f = 1.0 + 0.05 * np.cos(np.arange(K2.shape[0]))
     K2.data *= f[rows] * f[K2.indices]  # same pattern, other (still symmetric) values
     x2 = solve(K2, b)  # reuses the ordering
-    assert solvers._PARDISO_PATTERN == key
+    assert solvers._DRAINED.pattern == key
     for M, x in ((K, x1), (K2, x2)):
         ref = sp.linalg.spsolve(sp.csc_matrix(M), b)
         assert np.linalg.norm(x - ref) <= 1e-8 * np.linalg.norm(ref)
     solvers.release_pardiso()
-    assert solvers._PARDISO_PATTERN is None
+    assert solvers._DRAINED.pattern is None
+
+
+def test_kept_factorizer_without_pardiso_is_superlu(systems):
+    K, b, _ = systems[283.0]
+    factorize = solvers.kept_factorizer("superlu")
+    lu = factorize(K)
+    assert factorize.backend == "superlu" and isinstance(lu, solvers.SymmetricLU)
+    assert np.linalg.norm(K @ lu.solve(b) - b) <= 1e-10 * np.linalg.norm(b)
+
+
+@pytest.mark.skipif("pardiso" not in available_solvers(), reason="pypardiso not installed")
+@pytest.mark.parametrize("T", [302.0, 283.0])
+def test_kept_pardiso_solves_reuses_its_analysis_and_repeats_its_bits(systems, T):
+    """The kept PARDISO factorisation (the coupled step's where the solver is pardiso): exact on
+    the definite and the indefinite tangent, its analysis kept for the next matrix of the same
+    pattern (which retires the previous factor)."""
+    K, b, _ = systems[T]
+    factorize = solvers.kept_factorizer("pardiso")
+    assert factorize.backend == "pardiso"
+    lu = factorize(K)
+    x = lu.solve(b)
+    assert lu.backend == "pardiso" and not lu.pivoting
+    ref = sp.linalg.spsolve(sp.csc_matrix(K), b)
+    assert np.linalg.norm(x - ref) <= 1e-10 * np.linalg.norm(ref)
+    key = lu.handle.pattern
+    K2 = sp.csr_matrix(K, copy=True)
+    K2.data *= 1.0 + 0.01 * np.cos(np.arange(K2.data.size))  # same pattern, unsymmetric values
+    lu2 = factorize(K2)
+    assert lu2.handle is lu.handle and lu.handle.pattern == key
+    with pytest.raises(RuntimeError, match="replaced"):
+        lu.solve(b)
+    ref2 = sp.linalg.spsolve(sp.csc_matrix(K2), b)
+    assert np.linalg.norm(lu2.solve(b) - ref2) <= 1e-10 * np.linalg.norm(ref2)
+
+
+@pytest.mark.skipif("pardiso" not in available_solvers(), reason="pypardiso not installed")
+def test_kept_pardiso_repeats_its_bits():
+    """Factorisations of one matrix in fresh handles give the same bits (conditional
+    reproducibility: what makes a resumed run exact).  Without it (PARDISO_IPARM[34] = 0), on
+    two threads, five repeats of this 2187-unknown tangent all differed from the first."""
+    m = _mech(n=4, order=2)
+    u = m.initial_guess()
+    K, b = m.tangent(u, 0.0, 283.0), -m.residual(u, 0.0, 283.0)[0]
+    first = solvers.kept_factorizer("pardiso")(K).solve(b)
+    for _ in range(5):
+        np.testing.assert_array_equal(solvers.kept_factorizer("pardiso")(K, backend="pardiso").solve(b), first)
+
+
+@pytest.mark.skipif("pardiso" not in available_solvers(), reason="pypardiso not installed")
+def test_kept_pardiso_switches_to_superlu_when_it_fails(systems, monkeypatch):
+    K, b, _ = systems[283.0]
+    factorize = solvers.kept_factorizer("pardiso")
+
+    def boom(self, phase, A, b=None):
+        raise RuntimeError("simulated PARDISO failure")
+    monkeypatch.setattr(solvers._PardisoHandle, "call", boom)
+    lu = factorize(K)
+    assert lu.backend == "superlu"
+    assert np.linalg.norm(K @ lu.solve(b) - b) <= 1e-10 * np.linalg.norm(b)
 
 
 def test_missing_optional_solver_message(monkeypatch):

@@ -207,7 +207,8 @@ class CoupledState:
                 "past_t": list(self.past_t), "q_last": self.q_last, "err_last": self.err_last,
                 "totals": self.totals,
                 "kept": None if self.kept is None else {"dt": float(self.kept["dt"]),
-                                                        "pivoting": bool(self.kept["pivoting"])}}
+                                                        "pivoting": bool(self.kept["pivoting"]),
+                                                        "backend": self.kept.get("backend", "superlu")}}
 
     @classmethod
     def restore(cls, arrays: dict, meta: dict, fields: dict) -> CoupledState:

@@ -45,7 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .newton import FactorCache, NewtonResult, newton
-from .solvers import SymmetricLU
+from .solvers import kept_factorizer
 
 #: a kept factorisation of the coupled matrix serves while it contracts the residual by this
 #: per iteration.  The matrix depends on dt and the limiter is not smooth, so a stale one
@@ -116,13 +116,22 @@ def coupled_tangent(mech, transfer: PointValues, balance, T, x):
     return sp.bmat([[K, B], [sp.diags(-dt * balance.storage) @ C, -dt * A]], format="csc")
 
 
+def _new_cache(mech):
+    """The coupled step's factorisation cache: PARDISO where the mechanics' solver is
+    ``"pardiso"`` (named, or chosen by ``"auto"``), else SuperLU."""
+    backend = "pardiso" if mech.solver_name == "pardiso" else "superlu"
+    return FactorCache(kept_factorizer(backend), rate=KEPT_FACTOR_RATE, krylov=True)
+
+
 def kept_factorization(mech):
     """Where the kept coupled factorisation was taken (None if none is kept): ``x``, ``T``,
-    ``dt`` and whether it pivots.  :func:`restore_factorization` rebuilds it from that."""
+    ``dt``, which solver factorised it (``backend``) and whether it pivots.
+    :func:`restore_factorization` rebuilds it from that."""
     cache = mech._coupled_cache
     if cache is None or cache.lu is None or getattr(mech, "_coupled_origin", None) is None:
         return None
-    return {**mech._coupled_origin, "pivoting": bool(cache.lu.pivoting)}
+    return {**mech._coupled_origin, "pivoting": bool(cache.lu.pivoting),
+            "backend": getattr(cache.lu, "backend", "superlu")}
 
 
 def restore_factorization(mech, transfer: PointValues, kept, T, balance):
@@ -132,8 +141,8 @@ def restore_factorization(mech, transfer: PointValues, kept, T, balance):
     and ``balance`` a balance of step ``kept["dt"]``."""
     x = np.asarray(kept["x"], float)
     K = coupled_tangent(mech, transfer, balance, T, x)
-    cache = FactorCache(SymmetricLU, rate=KEPT_FACTOR_RATE, krylov=True)
-    cache.lu = SymmetricLU(K, pivoting=bool(kept["pivoting"]))
+    cache = _new_cache(mech)
+    cache.lu = cache.factorize(K, pivoting=bool(kept["pivoting"]), backend=kept.get("backend", "superlu"))
     mech._coupled_cache = cache
     mech._coupled_origin = {"x": x.copy(), "T": np.array(kept["T"], float, copy=True), "dt": float(kept["dt"])}
     mech.counters["factorizations"] += 1
@@ -189,7 +198,7 @@ def solve_coupled(mech, transfer: PointValues, mu0, T, u0, balance, looseness=1.
         return coupled_tangent(mech, transfer, balance, T, x)
 
     if mech._coupled_cache is None:
-        mech._coupled_cache = FactorCache(SymmetricLU, rate=KEPT_FACTOR_RATE, krylov=True)
+        mech._coupled_cache = _new_cache(mech)
     x0 = np.concatenate([mech.initial_guess(u0), np.asarray(mu0, float)])
     with np.errstate(invalid="ignore", divide="ignore"):
         res = newton(residual, tangent, None, x0, free, r_tol, looseness * mech.du_tol,

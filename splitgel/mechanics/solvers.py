@@ -10,14 +10,16 @@ pivoting default.  ``"superlu-colamd"`` is scipy's default, for comparison.
 
 ``"pardiso"`` is MKL PARDISO through ``pypardiso`` (optional: ``pip install
 splitgel[pardiso]``; MKL is about 1 GB installed, so splitgel does not depend
-on it).  It factorises with pivoting (real unsymmetric mode, which also
-handles the indefinite tangents met far from equilibrium) on both cores; on
-the 14.7k-dof benchmarks (16^3 Q1, 8^3 Q2 hexes) it solves in 0.8-1.0 s
-against 2.2-2.4 s for ``"superlu"`` measured side by side, and a further
-25-40 % less from the second solve on a sparsity pattern (Newton's tangents):
-the symbolic analysis is kept and reused.  A poor residual is retried with a
-fresh analysis; a failure falls back to ``"superlu"``.  The last factor stays
-in MKL's memory until the next solve or :func:`release_pardiso`.
+on it).  It factorises in real unsymmetric mode with METIS ordering on both
+cores (:class:`PardisoLU`, called through pypardiso's MKL entry point with
+arrays as they are), keeps the symbolic analysis while the sparsity pattern
+stays, and runs in conditional-reproducibility mode so that a resumed run
+repeats the original to the bit.  On the 8^3 Q2 cube's coupled matrix (15.3k
+unknowns) it factorises in 0.5 s and solves in 12-15 ms, against 2.45 s and
+18 ms for ``"superlu"``.  The coupled step's kept factorisation uses it too
+where the mechanics' solver is ``"pardiso"``.  A poor residual or a failure
+falls back to ``"superlu"``.  The last factor stays in MKL's memory until the
+next solve or :func:`release_pardiso`.
 
 ``"gmres-amg"`` is GMRES (scipy, restarted) preconditioned by one V-cycle of
 smoothed-aggregation AMG (``pyamg``) built on 3x3 nodal blocks, with the rigid-body
@@ -182,69 +184,211 @@ def _have(module):
 
 
 _PARDISO = None  # one PyPardisoSolver per process: creating one costs ~0.4 s (library search)
-_PARDISO_PATTERN = None  # sparsity pattern of the analysis it holds
+_DRAINED = None  # the handle of the "pardiso" solver's solves (one per process)
 
 
 def _pattern_key(A):
     return (A.shape, hashlib.sha1(A.indptr).hexdigest(), hashlib.sha1(A.indices).hexdigest())
 
 
-def _pardiso_call(solver, A, b, reuse):
-    """Factorise and solve; ``reuse``: keep the symbolic analysis (ordering) of the last call."""
-    if hasattr(solver, "_call_pardiso"):
-        solver._check_A(A)
-        b = solver._check_b(A, b)
-        solver.set_phase(23 if reuse else 13)
-        return solver._call_pardiso(A, b)
-    return solver.solve(A, b)  # pypardiso without the private entry point: analyse every time
-
-
 def _pardiso_factory():
-    import pypardiso  # optional; see module docstring
+    library = _pardiso_library()
+    if library is None:
+        raise ImportError("pypardiso is not installed, or has no MKL entry point")
 
     def pardiso(A, b, stats=None):
-        global _PARDISO, _PARDISO_PATTERN
-        if _PARDISO is None:
-            _PARDISO = pypardiso.PyPardisoSolver(mtype=11)
-        solver = _PARDISO
-        A = sp.csr_matrix(A, dtype=float)
-        A.sort_indices()
-        b = np.ascontiguousarray(b, dtype=float)
-        key = _pattern_key(A)
-        # Newton tangents share one pattern: the ordering (METIS, 25-40 % of a
-        # solve at 14.7k dofs) is computed once and reused; the numerical
-        # factorisation is redone each call.  The factor stays in MKL's memory
-        # until the next call or release_pardiso().
-        for reuse in ((True, False) if key == _PARDISO_PATTERN else (False,)):
-            try:
-                if stats is not None:
-                    stats["factorizations"] += 1
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")  # pypardiso's conversion notes
-                    x = np.asarray(_pardiso_call(solver, A, b, reuse)).ravel()
-                _PARDISO_PATTERN = key
-                if _good(A, x, b):
-                    return x
-                log.info("pardiso: poor residual (reused analysis: %s)", reuse)
-            except Exception as exc:  # PyPardisoError: singular or out of memory
-                log.info("pardiso failed (%s)", exc)
-                release_pardiso()
-        log.info("pardiso: falling back to SuperLU")
+        # Newton tangents share one pattern: the handle keeps the symbolic analysis (METIS,
+        # 25-40 % of a solve at 14.7k dofs) and redoes the numerical factorisation each call.
+        # The factor stays in MKL's memory until the next call or release_pardiso().
+        global _DRAINED
+        if _DRAINED is None:
+            _DRAINED = _PardisoHandle(library)
         if stats is not None:
+            stats["factorizations"] += 1
+        lu = PardisoLU(A, _DRAINED)
+        x = lu.solve(np.asarray(b, dtype=float))
+        if lu.backend != "pardiso" and stats is not None:
             stats["direct_fallbacks"] += 1
-        return _superlu_symmetric(A, b, stats)
+            stats["factorizations"] += 1
+        return x
     return pardiso
 
 
 def release_pardiso():
-    """Free MKL PARDISO's factor and analysis (if any)."""
-    global _PARDISO_PATTERN
-    _PARDISO_PATTERN = None
-    if _PARDISO is not None:
+    """Free the ``"pardiso"`` solver's factor and analysis (if any)."""
+    if _DRAINED is not None:
+        _DRAINED.release()
+
+
+#: PARDISO's conditional numerical reproducibility (iparm 34, in threads): with it a factorisation
+#: and its solves are the same to the bit whatever the number of threads, so that a resumed run
+#: repeats the original.  Measured on the 8^3 cube's coupled matrix (15.3k unknowns, 2 cores):
+#: without it two factorisations of one matrix differ by 1e-11; with 2 here, runs on 1 and on 2
+#: threads agree to the bit (factorisation 0.5 s against 0.36 s without, a solve 12-15 ms
+#: against 6 ms, SuperLU 2.45 s and 18 ms)
+PARDISO_CNR_THREADS = 2
+
+#: iparm of the kept factorisations (1-based keys, MKL's documentation): user values, METIS
+#: ordering, pivot perturbation 1e-13, no iterative refinement, CNR, zero-based indices (the
+#: arrays are passed as they are; pypardiso's own call copies them to one-based every time).
+#: Scaling and matching (iparm 11, 13) are left off: on the coupled matrix they perturbed 2-3
+#: pivots and left residuals of 1e-2, where the plain factorisation solves to 5e-15
+PARDISO_IPARM = {1: 1, 2: 2, 10: 13, 34: PARDISO_CNR_THREADS, 35: 1}
+
+
+def _pardiso_library():
+    """MKL's ``pardiso`` entry point and its handle type (found by pypardiso), or None."""
+    global _PARDISO
+    try:
+        import pypardiso  # optional; see module docstring
+    except ImportError:
+        return None
+    if _PARDISO is None:
+        _PARDISO = pypardiso.PyPardisoSolver(mtype=11)
+    fn, pt = getattr(_PARDISO, "_mkl_pardiso", None), getattr(_PARDISO, "_pt_type", None)
+    return None if fn is None or pt is None else (fn, pt)
+
+
+class _PardisoHandle:
+    """One MKL PARDISO instance (``pt``): the analysis of the last pattern and the last factor."""
+
+    def __init__(self, library):
+        self.fn, (self.ctype, dtype) = library
+        self.pt = np.zeros(64, dtype=dtype)
+        self.iparm = np.zeros(64, dtype=np.int32)
+        for k, v in PARDISO_IPARM.items():
+            self.iparm[k - 1] = v
+        self.pattern = None
+        self.generation = 0
+        self.n = 0
+
+    def call(self, phase, A, b=None):
+        import ctypes
+
+        i32, f64 = ctypes.POINTER(ctypes.c_int32), ctypes.POINTER(ctypes.c_double)
+        n = A.shape[0]
+        b = np.zeros(n) if b is None else np.ascontiguousarray(b, dtype=float)
+        x = np.zeros_like(b)
+        err = ctypes.c_int32(0)
+        perm = np.zeros(n, dtype=np.int32)
+        self.fn(self.pt.ctypes.data_as(ctypes.POINTER(self.ctype)), ctypes.byref(ctypes.c_int32(1)),
+                ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(11)), ctypes.byref(ctypes.c_int32(phase)),
+                ctypes.byref(ctypes.c_int32(n)), A.data.ctypes.data_as(f64), A.indptr.ctypes.data_as(i32),
+                A.indices.ctypes.data_as(i32), perm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(1)),
+                self.iparm.ctypes.data_as(i32), ctypes.byref(ctypes.c_int32(0)), b.ctypes.data_as(f64),
+                x.ctypes.data_as(f64), ctypes.byref(err))
+        if err.value != 0:
+            raise RuntimeError(f"PARDISO phase {phase} failed with error {err.value}")
+        return x
+
+    def release(self):
+        """Free the analysis and the factor (phase -1)."""
+        if self.n:
+            try:
+                self.call(-1, _EMPTY)
+            except Exception:  # pragma: no cover - nothing held, or the interpreter is shutting down
+                pass
+        self.pattern, self.n = None, 0
+
+    def __del__(self):
+        self.release()
+
+
+class _Empty:
+    """A 1x1 CSR-like matrix made of plain arrays: phase -1 needs one, and ``__del__`` may run
+    while the interpreter shuts down, when scipy can no longer build matrices."""
+
+    shape = (1, 1)
+    data = np.zeros(1)
+    indptr = np.array([0, 1], dtype=np.int32)
+    indices = np.zeros(1, dtype=np.int32)
+
+
+_EMPTY = _Empty()
+
+
+class PardisoLU:
+    """A kept MKL PARDISO factorisation with :class:`SymmetricLU`'s interface.
+
+    Real unsymmetric mode with METIS ordering on both cores, in conditional-reproducibility
+    mode (:data:`PARDISO_CNR_THREADS`): the same bits as on a resumed run.  The handle keeps
+    the symbolic analysis while the sparsity pattern stays (a factorisation then costs about
+    60 % of a fresh one).  A handle holds one factor, so a new factorisation in it retires
+    the previous object (its :meth:`solve` raises).  The first solve checks the residual; a
+    poor one, or a failed factorisation, switches to :class:`SymmetricLU` (which may pivot).
+
+    Parameters
+    ----------
+    K : sparse matrix
+    handle : _PardisoHandle
+    checked : bool
+        Skip the first solve's check (a factorisation rebuilt from a checkpoint).
+
+    Attributes
+    ----------
+    backend : str
+        ``"pardiso"``, or ``"superlu"`` after the switch.
+    pivoting : bool
+        As :class:`SymmetricLU`'s (False for PARDISO itself).
+    """
+
+    def __init__(self, K, handle, checked=False):
+        A = sp.csr_matrix(K, dtype=float)
+        A.sort_indices()
+        A.indptr, A.indices = A.indptr.astype(np.int32), A.indices.astype(np.int32)
+        self.A, self.handle, self.checked = A, handle, bool(checked)
+        self.backend, self.pivoting, self._superlu = "pardiso", False, None
         try:
-            _PARDISO.free_memory(everything=True)
-        except Exception:  # pragma: no cover - nothing held
-            pass
+            key = _pattern_key(A)
+            if handle.pattern != key:
+                handle.release()
+                handle.call(11, A)
+                handle.pattern, handle.n = key, A.shape[0]
+            handle.call(22, A)
+            handle.generation += 1
+            self.generation = handle.generation
+        except RuntimeError as exc:
+            log.info("pardiso factorisation failed (%s): SuperLU instead", exc)
+            handle.release()
+            self._switch()
+
+    def _switch(self):
+        self._superlu = SymmetricLU(self.A)
+        self.backend, self.checked = "superlu", True
+
+    def solve(self, b):
+        if self._superlu is not None:
+            x = self._superlu.solve(b)
+            self.pivoting = self._superlu.pivoting
+            return x
+        if self.handle.generation != self.generation:
+            raise RuntimeError("a later factorisation in this PARDISO handle replaced this one")
+        x = self.handle.call(33, self.A, b)
+        if not self.checked:
+            self.checked = True
+            if not _good(self.A, x, b):
+                log.info("pardiso: poor residual, SuperLU instead")
+                self._switch()
+                return self.solve(b)
+        return x
+
+
+def kept_factorizer(backend="superlu"):
+    """``factorize(K, pivoting=None, backend=None)`` for a :class:`~splitgel.mechanics.newton.FactorCache`.
+
+    ``backend="pardiso"`` (where pypardiso is installed) factorises with :class:`PardisoLU` in
+    one handle of its own, else with :class:`SymmetricLU`; ``pivoting`` and ``backend`` rebuild
+    a factorisation of known kind (a checkpoint's), as ``SymmetricLU(pivoting=)`` does.
+    """
+    library = _pardiso_library() if backend == "pardiso" else None
+    handle = _PardisoHandle(library) if library is not None else None
+
+    def factorize(K, pivoting=None, backend=None):
+        if handle is not None and backend in (None, "pardiso"):
+            return PardisoLU(K, handle, checked=backend == "pardiso")
+        return SymmetricLU(K, pivoting=pivoting)
+    factorize.backend = "pardiso" if handle is not None else "superlu"
+    return factorize
 
 
 def _modes(near_nullspace):
