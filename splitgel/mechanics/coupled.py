@@ -92,6 +92,62 @@ def _index_maps(mech):
     return mech._coupled_index
 
 
+def _ones(M):
+    """The stored pattern of ``M`` (explicit zeros included) with ones as values."""
+    M = sp.csr_matrix(M, copy=True)
+    M.data[:] = 1.0
+    return M
+
+
+def _cell_stencil(mesh):
+    """The cells sharing a vertex with each cell (itself included), as a pattern of ones: a
+    superset of the transport's stencil (facet neighbours, and edge neighbours through the
+    cross terms of a deformed cell's mobility)."""
+    nv, nc = mesh.t.shape
+    incidence = sp.csr_matrix((np.ones(nv * nc), (np.repeat(np.arange(nc), nv), mesh.t.T.ravel())),
+                              shape=(nc, mesh.p.shape[1]))
+    S = (incidence @ incidence.T).tocsr()
+    S.data[:] = 1.0
+    return S
+
+
+def _scale_rows(M, d):
+    """``diag(d) @ M`` on ``M``'s own pattern (a sparse product would drop the zero rows' entries)."""
+    M = sp.csr_matrix(M, copy=True)
+    M.data *= np.repeat(np.asarray(d, float), np.diff(M.indptr))
+    return M
+
+
+def _on_pattern(M, cache, structure):
+    """``M`` (csr) with the sparsity pattern of ``structure()`` (a superset, made on the first
+    call and kept in ``cache``): explicit zeros where ``M`` has none.
+
+    Sparse products drop the entries that cancel, the limiter's derivative is exactly zero
+    where a cell is an extremum, and a cell without mobility has no flux entries, so the
+    coupled matrix's pattern would change from one tangent to the next.  A fixed one lets a
+    direct solver keep its symbolic analysis (PARDISO's is 40 % of a factorisation at 15k
+    unknowns).  ``M`` with an entry outside the superset is returned as it is.
+    """
+    if "pattern" not in cache:
+        S = sp.csr_matrix(structure())
+        S.sort_indices()
+        rows = np.repeat(np.arange(S.shape[0], dtype=np.int64), np.diff(S.indptr))
+        cache["pattern"] = (S.indptr, S.indices, rows * S.shape[1] + S.indices)
+    indptr, indices, keys = cache["pattern"]
+    M = sp.csr_matrix(M)
+    M.sort_indices()
+    rows = np.repeat(np.arange(M.shape[0], dtype=np.int64), np.diff(M.indptr))
+    mine = rows * M.shape[1] + M.indices
+    pos = np.minimum(np.searchsorted(keys, mine), keys.size - 1)
+    if not np.array_equal(keys[pos], mine):
+        # outside the expected pattern (a wider transport stencil): as it is, at the price of
+        # a new analysis where the solver keeps one; the analysis stays a function of the matrix
+        return M
+    data = np.zeros(keys.size)
+    data[pos] = M.data
+    return sp.csr_matrix((data, indices, indptr), shape=M.shape)
+
+
 def coupled_tangent(mech, transfer: PointValues, balance, T, x):
     """The coupled Jacobian ``[[K, B], [-dt C, -dt A]]`` at ``x = (u, mu)`` (csc).
 
@@ -109,11 +165,18 @@ def coupled_tangent(mech, transfer: PointValues, balance, T, x):
     dV = mech.volume_derivative(u)  # (nel, nqp, nvec)
     _, _, scale = mech._fields(mu_q, T)
     bq = -dV * np.broadcast_to(scale, (nel, nqp))[:, :, None]
-    B = keep @ (sp.csr_matrix((bq.ravel(), (rows, cols)), shape=(n, nel * nqp)) @ transfer.jacobian(mu))
+    Bq = sp.csr_matrix((bq.ravel(), (rows, cols)), shape=(n, nel * nqp))
+    jac = transfer.jacobian(mu)
+
+    def structure():  # every entry the product can have: a product of the stored patterns' ones
+        return keep @ (_ones(Bq) @ _ones(jac))
+    B = _on_pattern(keep @ (Bq @ jac), mech._coupled_pattern.setdefault(type(transfer).__name__, {}), structure)
     dJp = dV.sum(axis=1) / mech.dx.sum(axis=1)[:, None]  # d(cell mean of J')/du_e
-    C = sp.csr_matrix((dJp.ravel(), (crow, mech.gdofs.ravel())), shape=(m, n)) @ keep
-    A = balance.jacobian(mech.transport_fields(u), mu)
-    return sp.bmat([[K, B], [sp.diags(-dt * balance.storage) @ C, -dt * A]], format="csc")
+    Cq = sp.csr_matrix((dJp.ravel(), (crow, mech.gdofs.ravel())), shape=(m, n))
+    C = _on_pattern(Cq @ keep, mech._coupled_pattern.setdefault("C", {}), lambda: _ones(Cq) @ keep)
+    A = _on_pattern(balance.jacobian(mech.transport_fields(u), mu), mech._coupled_pattern.setdefault("A", {}),
+                    lambda: _cell_stencil(mech.mesh))
+    return sp.bmat([[K, B], [_scale_rows(C, -dt * balance.storage), -dt * A]], format="csc")
 
 
 def _new_cache(mech):

@@ -261,6 +261,8 @@ class _PardisoHandle:
         self.pattern = None
         self.generation = 0
         self.n = 0
+        #: symbolic analyses made (one per new sparsity pattern)
+        self.analyses = 0
 
     def call(self, phase, A, b=None):
         import ctypes
@@ -344,6 +346,7 @@ class PardisoLU:
                 handle.release()
                 handle.call(11, A)
                 handle.pattern, handle.n = key, A.shape[0]
+                handle.analyses += 1
             handle.call(22, A)
             handle.generation += 1
             self.generation = handle.generation
