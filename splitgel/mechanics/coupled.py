@@ -53,6 +53,11 @@ from .solvers import kept_factorizer
 #: Krylov step): 0.1 -> 177 factorisations and 774 linear solves, 0.5 -> 57 and 855, 0.7 -> 48
 #: and 899, 0.9 -> 46 and 913 (8^3: 0.7 -> 35 and 966, 0.9 -> 33 and 964)
 KEPT_FACTOR_RATE = 0.7
+#: the same with PARDISO, whose factorisation costs about 30 back-substitutions (SuperLU's
+#: about 135): fresher factorisations then pay.  8^3 method-1 cube, 207 steps, linear solves
+#: and factorisations: 0.7 -> 1600 and 32, 0.5 -> 1336 and 35, 0.3 -> 1127 and 40, 0.2 -> 1007
+#: and 47; the wall time is flat from 0.3 to 0.2 (70-83 s, a loaded machine's spread)
+KEPT_FACTOR_RATE_PARDISO = 0.3
 
 
 class PointValues(Protocol):
@@ -182,8 +187,9 @@ def coupled_tangent(mech, transfer: PointValues, balance, T, x):
 def _new_cache(mech):
     """The coupled step's factorisation cache: PARDISO where the mechanics' solver is
     ``"pardiso"`` (named, or chosen by ``"auto"``), else SuperLU."""
-    backend = "pardiso" if mech.solver_name == "pardiso" else "superlu"
-    return FactorCache(kept_factorizer(backend), rate=KEPT_FACTOR_RATE, krylov=True)
+    factorize = kept_factorizer("pardiso" if mech.solver_name == "pardiso" else "superlu")
+    rate = KEPT_FACTOR_RATE_PARDISO if factorize.backend == "pardiso" else KEPT_FACTOR_RATE
+    return FactorCache(factorize, rate=rate, krylov=True)
 
 
 def kept_factorization(mech):

@@ -155,11 +155,13 @@ class SolidOperator:
             G[:, :, :, a] = sbasis.basis[a][0].grad.transpose(1, 2, 0)
         self.G = G
         self.GT = np.ascontiguousarray(G.transpose(0, 3, 1, 2).reshape(self.nel, nb, -1))
+        #: G with the quadrature points and derivatives as rows: one (nqp 3) x nb product per
+        #: element instead of nqp products of 3 x nb (8^3 Q2: 2.3 against 3.5 ms per gradient)
+        self.Grows = np.ascontiguousarray(G.reshape(self.nel, -1, nb))
 
     def grad(self, ue):
-        u = ue.reshape(self.nel, 1, self.nb, 3)
-        g = self.G @ u  # (nel, nqp, K, i)
-        return g.transpose(0, 1, 3, 2).reshape(self.nel, self.nqp, 9)
+        g = self.Grows @ ue.reshape(self.nel, self.nb, 3)  # (nel, nqp K, i)
+        return g.reshape(self.nel, self.nqp, 3, 3).transpose(0, 1, 3, 2).reshape(self.nel, self.nqp, 9)
 
     def divergence(self, P):
         Pk = P.reshape(self.nel, self.nqp, 3, 3).transpose(0, 1, 3, 2).reshape(self.nel, -1, 3)

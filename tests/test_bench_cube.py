@@ -1,0 +1,25 @@
+"""The transient cost benchmark (validation/bench_cube_transient.py): one small run's row adds
+up, and the slope fit recovers a known power law."""
+
+import numpy as np
+import pytest
+
+import bench_cube_transient as bench
+
+
+def test_one_row_counts_the_steps_and_splits_the_wall_time():
+    row = bench.one(2, 2, 3)
+    assert row["dofs"] == bench.dofs(2, 2) == 375
+    assert row["steps"] == 3 and row["coupled_steps"] + row["coupled_fallbacks"] == 3
+    phases = [row[k] for k in ("transport_per_step_s", "assembly_per_step_s", "solve_per_step_s")]
+    assert all(p >= 0 for p in phases)
+    assert sum(phases) <= row["wall_per_step_s"] * 1.001
+    assert row["other_per_step_s"] == pytest.approx(row["wall_per_step_s"] - sum(phases))
+    assert row["linear_solves_per_step"] >= 1 and row["factorizations"] >= 1
+    assert row["solver"] in ("superlu", "pardiso") and row["peak_rss_MB"] > 0
+
+
+def test_slope_of_a_power_law():
+    rows = [{"dofs": n, "wall_per_step_s": 3e-5 * n ** 1.5} for n in (1e4, 3e4, 1e5)]
+    assert bench.slope(rows) == pytest.approx(1.5, abs=1e-12)
+    assert np.isnan(bench.slope(rows[:1]))

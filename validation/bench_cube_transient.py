@@ -1,0 +1,186 @@
+"""What a transient step of the method-1 cube costs as the mesh grows (issue 10, item 4).
+
+The shipped ``cube_method1`` scene (an eighth of the cube, Q1 or Q2 hexahedra, the
+defaults of ``solver.linear = "auto"`` and ``time.coupling = "auto"``) is run for its
+first ``steps`` accepted steps at each size, each run in its own process (so that its
+peak memory, ``ru_maxrss``, is its own) under an address-space limit.  Recorded per run:
+unknowns, the solver "auto" chose and why, wall time per step and its split into
+transport, mechanics assembly, mechanics solve and the rest, linear solves per step,
+factorisations, Krylov iterations per linear solve, and the peak memory.
+
+The cost slope is the least-squares slope of log(wall time per step) against
+log(unknowns) over the sizes from 8^3 Q2 / 16^3 Q1 (14.7k unknowns) up, per element
+order: about 1 for a solver that scales, 2 for a direct factorisation in 3-D.  The
+goals of issue 10 (a slope of at most 1.2, 16^3 Q2 at most 6 s per step under 6 GB) are
+stated against the measured numbers; the case passes when every run completes its steps.
+The first steps are the stiffest of a run (the bath's jump), so the per-step figures are
+an upper estimate of a whole run's mean.
+
+Wall times depend on the machine (2 cores here) and its load, and on whether pypardiso
+is installed (``pip install splitgel[pardiso]``): the report says which solver ran.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+NAME = "bench_cube_transient"
+DESCRIPTION = ("cost of a transient method-1 cube step against mesh size (Q1, Q2, up to 273k unknowns): "
+               "time per step by phase, linear solves, Krylov iterations, peak memory, log-log slopes")
+
+ROOT = Path(__file__).resolve().parent.parent
+#: address-space limit of each run's process (bytes)
+MEMORY_LIMIT = 16 * 1024 ** 3
+#: (order, cells per edge of the eighth) and the steps each is run for
+FULL = {"steps": 20, "sizes": [(2, 4), (2, 8), (2, 12), (2, 16), (1, 8), (1, 16), (1, 32), (1, 44)]}
+QUICK = {"steps": 4, "sizes": [(2, 2), (2, 4), (1, 4), (1, 8)]}
+#: the slope is fitted from this many unknowns on (the shipped 8^3 Q2 mesh)
+SLOPE_FROM = 14000
+
+
+def dofs(order: int, n: int) -> int:
+    """Displacement unknowns of the n^3 eighth (before the symmetry constraints)."""
+    return 3 * (order * n + 1) ** 3
+
+
+def one(order: int, n: int, steps: int) -> dict:
+    """Run the first ``steps`` steps in this process: the row of the report."""
+    import time
+
+    import splitgel
+
+    sets = {"mesh.cells": [n, n, n], "mesh.order": order, "output.xdmf": False, "output.figures": False,
+            "output.checkpoint_every": 0, "output.every": 10 ** 6, "time.end": 1e6}
+    scene = splitgel.load_scene(ROOT / "studies" / "cube_method1.toml", sets)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run"
+        t0 = time.perf_counter()
+        first = None
+        gen = splitgel.simulate(scene, out)
+        for _, state in gen:
+            if first is None:
+                first = time.perf_counter()  # set-up done: the initial state is out
+            if state.step >= steps:
+                break
+        gen.close()
+        wall = time.perf_counter() - first
+        setup = first - t0
+        summary = json.loads((out / "summary.json").read_text())
+    t = summary["totals"]
+    k = max(int(state.step), 1)
+    solves = max(int(t.get("linear_solves", 0)), 1)
+    phases = {p: float(t.get(p, 0.0)) / k for p in ("transport", "mechanics assembly", "mechanics solve")}
+    choice = summary.get("linear_solver") or {}
+    return {"order": order, "cells": n, "dofs": int(choice.get("dofs", dofs(order, n))), "steps": k,
+            "solver": choice.get("solver", ""), "reason": choice.get("reason", ""),
+            "coupled_steps": int(t.get("coupled_steps", 0)), "coupled_fallbacks": int(t.get("coupled_fallbacks", 0)),
+            "setup_s": setup,
+            "wall_per_step_s": wall / k, "transport_per_step_s": phases["transport"],
+            "assembly_per_step_s": phases["mechanics assembly"], "solve_per_step_s": phases["mechanics solve"],
+            "other_per_step_s": wall / k - sum(phases.values()),
+            "linear_solves_per_step": int(t.get("linear_solves", 0)) / k,
+            "factorizations": int(t.get("factorizations", 0)),
+            "krylov_per_solve": int(t.get("krylov_iterations", 0)) / solves,
+            "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def _limit_memory():
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+
+
+def _run_isolated(order, n, steps):
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--one", json.dumps([order, n, steps])]
+    p = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_limit_memory)
+    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
+    if p.returncode != 0 or not lines:
+        tail = (p.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"failed": f"exit {p.returncode}: {tail}"[:200]}
+    return json.loads(lines[-1])
+
+
+def slope(rows) -> float:
+    """Least-squares slope of log(wall per step) against log(unknowns) (nan below two rows)."""
+    if len(rows) < 2:
+        return float("nan")
+    x = np.log([r["dofs"] for r in rows])
+    y = np.log([r["wall_per_step_s"] for r in rows])
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def _figure(rows, path):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.4))
+    ax = fig.add_subplot()
+    for order, marker in ((1, "s"), (2, "o")):
+        series = sorted((r for r in rows if r["order"] == order), key=lambda r: r["dofs"])
+        if not series:
+            continue
+        big = [r for r in series if r["dofs"] >= SLOPE_FROM]
+        ax.loglog([r["dofs"] for r in series], [r["wall_per_step_s"] for r in series], marker=marker,
+                  label=f"Q{order} (slope {slope(big):.2f} from {SLOPE_FROM // 1000}k)")
+        for r in series:
+            ax.annotate(r["solver"], (r["dofs"], r["wall_per_step_s"]), fontsize=7, xytext=(3, -8),
+                        textcoords="offset points")
+    ax.set_xlabel("displacement unknowns")
+    ax.set_ylabel("wall time per step (s)")
+    ax.set_title("method-1 cube, first steps")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return str(path)
+
+
+def run(out: Path, quick: bool = False):
+    from splitgel.report import Report
+
+    plan = QUICK if quick else FULL
+    rows = []
+    for order, n in plan["sizes"]:
+        rows.append({"order": order, "cells": n, "failed": "", **_run_isolated(order, n, plan["steps"])})
+    keys = []
+    for r in rows:
+        keys += [k for k in r if k not in keys]
+    for r in rows:
+        for k in keys:
+            r.setdefault(k, "")
+    ok = [r for r in rows if r["failed"] == ""]
+    parts = []
+    for order in (1, 2):
+        series = sorted((r for r in ok if r["order"] == order), key=lambda r: r["dofs"])
+        if not series:
+            continue
+        big = [r for r in series if r["dofs"] >= SLOPE_FROM]
+        parts.append(f"Q{order}: slope {slope(big):.2f} from {SLOPE_FROM} unknowns; " + ", ".join(
+            f"{r['cells']}^3 {r['dofs']} dofs {r['solver']} {r['wall_per_step_s']:.2f} s/step "
+            f"(solve {r['solve_per_step_s']:.2f}, assembly {r['assembly_per_step_s']:.2f}, "
+            f"{r['linear_solves_per_step']:.1f} solves, {r['krylov_per_solve']:.1f} Krylov/solve, "
+            f"{r['peak_rss_MB']:.0f} MB)" for r in series))
+    goal = [r for r in ok if r["order"] == 2 and r["cells"] == 16]
+    goals = ""
+    if goal:
+        g = goal[0]
+        goals = (f" 16^3 Q2: {g['wall_per_step_s']:.2f} s per step (goal 6), {g['peak_rss_MB'] / 1024:.1f} GB "
+                 f"(goal 6).")
+    failed = "; ".join(f"Q{r['order']} {r['cells']}^3: {r['failed']}" for r in rows if r["failed"])
+    summary = (f"First {plan['steps']} steps of cube_method1 at the defaults. " + " | ".join(parts) + "." + goals
+               + (f" Failed: {failed}." if failed else ""))
+    figure = _figure(ok, Path(out) / "cost_per_step.png") if ok else None
+    return Report(NAME, rows, summary, passed=not failed, extra_figures=[figure] if figure else [])
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--one":
+        order, n, steps = json.loads(sys.argv[2])
+        print(json.dumps(one(int(order), int(n), int(steps))))
+    else:
+        rep = run(Path("."), quick="--quick" in sys.argv)
+        print(rep.summary)
