@@ -23,3 +23,22 @@ def test_slope_of_a_power_law():
     rows = [{"dofs": n, "wall_per_step_s": 3e-5 * n ** 1.5} for n in (1e4, 3e4, 1e5)]
     assert bench.slope(rows) == pytest.approx(1.5, abs=1e-12)
     assert np.isnan(bench.slope(rows[:1]))
+
+
+def test_finished_sizes_are_kept_and_not_run_again(tmp_path, monkeypatch):
+    calls = []
+
+    def fake(order, n, steps):
+        calls.append((order, n))
+        if (order, n) == (1, 8):
+            return {"failed": "exit 1: simulated"}
+        return {"dofs": bench.dofs(order, n), "solver": "superlu", "wall_per_step_s": 1e-4 * bench.dofs(order, n),
+                "solve_per_step_s": 0.0, "assembly_per_step_s": 0.0, "linear_solves_per_step": 1.0,
+                "krylov_per_solve": 0.0, "peak_rss_MB": 1.0}
+    monkeypatch.setattr(bench, "_run_isolated", fake)
+    first = bench.run(tmp_path, quick=True)
+    assert len(calls) == len(bench.QUICK["sizes"]) and not first.passed
+    calls.clear()
+    second = bench.run(tmp_path, quick=True)
+    assert calls == [(1, 8)]  # only the failed size again
+    assert [r["dofs"] for r in second.rows] == [r["dofs"] for r in first.rows]

@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: address-space limit of each run's process (bytes)
 MEMORY_LIMIT = 16 * 1024 ** 3
 #: (order, cells per edge of the eighth) and the steps each is run for
-FULL = {"steps": 20, "sizes": [(2, 4), (2, 8), (2, 12), (2, 16), (1, 8), (1, 16), (1, 32), (1, 44)]}
+FULL = {"steps": 10, "sizes": [(2, 4), (2, 8), (2, 12), (2, 16), (1, 8), (1, 16), (1, 32), (1, 44)]}
 QUICK = {"steps": 4, "sizes": [(2, 2), (2, 4), (1, 4), (1, 8)]}
 #: the slope is fitted from this many unknowns on (the shipped 8^3 Q2 mesh)
 SLOPE_FROM = 14000
@@ -143,9 +143,25 @@ def run(out: Path, quick: bool = False):
     from splitgel.report import Report
 
     plan = QUICK if quick else FULL
+    # each finished size is written at once and kept: a run stopped part-way (the big meshes take
+    # many minutes) continues where it stopped when started again on the same folder
+    done_file = Path(out) / f"{NAME}_rows.jsonl"
+    done = {}
+    if done_file.exists():
+        for line in done_file.read_text().splitlines():
+            r = json.loads(line)
+            if r.get("failed") == "":  # a failed size is tried again
+                done[(r["order"], r["cells"], r.get("planned_steps"))] = r
     rows = []
     for order, n in plan["sizes"]:
-        rows.append({"order": order, "cells": n, "failed": "", **_run_isolated(order, n, plan["steps"])})
+        row = done.get((order, n, plan["steps"]))
+        if row is None:
+            row = {"order": order, "cells": n, "planned_steps": plan["steps"], "failed": "",
+                   **_run_isolated(order, n, plan["steps"])}
+            Path(out).mkdir(parents=True, exist_ok=True)
+            with done_file.open("a") as f:
+                f.write(json.dumps(row) + "\n")
+        rows.append(row)
     keys = []
     for r in rows:
         keys += [k for k in r if k not in keys]

@@ -223,9 +223,9 @@ def release_pardiso():
 #: PARDISO's conditional numerical reproducibility (iparm 34, in threads): with it a factorisation
 #: and its solves are the same to the bit whatever the number of threads, so that a resumed run
 #: repeats the original.  Measured on the 8^3 cube's coupled matrix (15.3k unknowns, 2 cores):
-#: without it two factorisations of one matrix differ by 1e-11; with 2 here, runs on 1 and on 2
-#: threads agree to the bit (factorisation 0.5 s against 0.36 s without, a solve 12-15 ms
-#: against 6 ms, SuperLU 2.45 s and 18 ms)
+#: without it two factorisations of one matrix differ by 1.5e-11; with 2 here, runs on 1 and on
+#: 2 threads agree to the bit, at little cost (a refactorisation with the analysis kept 0.32
+#: against 0.31 s, a solve 10.9 against 9.3 ms; SuperLU 2.45 s and 18 ms)
 PARDISO_CNR_THREADS = 2
 
 #: iparm of the kept factorisations (1-based keys, MKL's documentation): user values, METIS
