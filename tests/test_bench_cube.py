@@ -37,7 +37,7 @@ def test_finished_sizes_are_kept_and_not_run_again(tmp_path, monkeypatch):
                 "krylov_per_solve": 0.0, "peak_rss_MB": 1.0}
     monkeypatch.setattr(bench, "_run_isolated", fake)
     first = bench.run(tmp_path, quick=True)
-    assert len(calls) == len(bench.QUICK["sizes"]) and not first.passed
+    assert len(calls) == len(bench.QUICK) and not first.passed
     calls.clear()
     second = bench.run(tmp_path, quick=True)
     assert calls == [(1, 8)]  # only the failed size again

@@ -38,9 +38,9 @@ DESCRIPTION = ("cost of a transient method-1 cube step against mesh size (Q1, Q2
 ROOT = Path(__file__).resolve().parent.parent
 #: address-space limit of each run's process (bytes)
 MEMORY_LIMIT = 16 * 1024 ** 3
-#: (order, cells per edge of the eighth) and the steps each is run for
-FULL = {"steps": 10, "sizes": [(2, 4), (2, 8), (2, 12), (2, 16), (1, 8), (1, 16), (1, 32), (1, 44)]}
-QUICK = {"steps": 4, "sizes": [(2, 2), (2, 4), (1, 4), (1, 8)]}
+#: (order, cells per edge of the eighth, steps to run): 44^3 Q1 is the mesh of 273k unknowns
+FULL = [(2, 4, 10), (2, 8, 10), (2, 12, 10), (2, 16, 10), (1, 8, 10), (1, 16, 10), (1, 32, 10), (1, 44, 3)]
+QUICK = [(2, 2, 4), (2, 4, 4), (1, 4, 4), (1, 8, 4)]
 #: the slope is fitted from this many unknowns on (the shipped 8^3 Q2 mesh)
 SLOPE_FROM = 14000
 
@@ -153,11 +153,10 @@ def run(out: Path, quick: bool = False):
             if r.get("failed") == "":  # a failed size is tried again
                 done[(r["order"], r["cells"], r.get("planned_steps"))] = r
     rows = []
-    for order, n in plan["sizes"]:
-        row = done.get((order, n, plan["steps"]))
+    for order, n, steps in plan:
+        row = done.get((order, n, steps))
         if row is None:
-            row = {"order": order, "cells": n, "planned_steps": plan["steps"], "failed": "",
-                   **_run_isolated(order, n, plan["steps"])}
+            row = {"order": order, "cells": n, "planned_steps": steps, "failed": "", **_run_isolated(order, n, steps)}
             Path(out).mkdir(parents=True, exist_ok=True)
             with done_file.open("a") as f:
                 f.write(json.dumps(row) + "\n")
@@ -187,7 +186,7 @@ def run(out: Path, quick: bool = False):
         goals = (f" 16^3 Q2: {g['wall_per_step_s']:.2f} s per step (goal 6), {g['peak_rss_MB'] / 1024:.1f} GB "
                  f"(goal 6).")
     failed = "; ".join(f"Q{r['order']} {r['cells']}^3: {r['failed']}" for r in rows if r["failed"])
-    summary = (f"First {plan['steps']} steps of cube_method1 at the defaults. " + " | ".join(parts) + "." + goals
+    summary = ("First steps of cube_method1 at the defaults (10; 3 at 44^3 Q1). " + " | ".join(parts) + "." + goals
                + (f" Failed: {failed}." if failed else ""))
     figure = _figure(ok, Path(out) / "cost_per_step.png") if ok else None
     return Report(NAME, rows, summary, passed=not failed, extra_figures=[figure] if figure else [])
