@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import json
 import resource
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -91,18 +90,11 @@ def one(order: int, n: int, steps: int) -> dict:
             "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def _limit_memory():
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
-
-
 def _run_isolated(order, n, steps):
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--one", json.dumps([order, n, steps])]
-    p = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_limit_memory)
-    lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
-    if p.returncode != 0 or not lines:
-        tail = (p.stderr.strip().splitlines() or ["no output"])[-1]
-        return {"failed": f"exit {p.returncode}: {tail}"[:200]}
-    return json.loads(lines[-1])
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_scaling import run_isolated
+
+    return run_isolated(__file__, [order, n, steps], MEMORY_LIMIT)
 
 
 def slope(rows) -> float:

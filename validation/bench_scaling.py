@@ -71,13 +71,14 @@ def one(n: int, order: int, solver: str, T: float = 300.0) -> dict:
             "peak_rss_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def _limit_memory():
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+def run_isolated(script, args, limit=MEMORY_LIMIT) -> dict:
+    """``script --one json(args)`` in its own process under an address-space limit of ``limit``
+    bytes: the JSON row it prints last, or ``{"failed": why}``."""
+    def limit_memory():
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
-
-def _run_isolated(n, order, solver, T):
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--one", json.dumps([n, order, solver, T])]
-    p = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_limit_memory)
+    cmd = [sys.executable, str(Path(script).resolve()), "--one", json.dumps(list(args))]
+    p = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=limit_memory)
     lines = [ln for ln in p.stdout.splitlines() if ln.startswith("{")]
     if p.returncode != 0 or not lines:
         tail = (p.stderr.strip().splitlines() or ["no output"])[-1]
@@ -104,11 +105,11 @@ def run(out: Path, quick: bool = False):
                 if solver == "superlu" and dofs > DIRECT_MAX_DOFS:
                     continue
                 rows.append({"series": f"Q{order} {solver}", "case": "303->300 K", "order": order, "cells": n,
-                             "solver": solver, "failed": "", **_run_isolated(n, order, solver, 300.0)})
+                             "solver": solver, "failed": "", **run_isolated(__file__, [n, order, solver, 300.0])})
     n0 = min(sizes[1])
     for solver in solvers:
         rows.append({"series": f"Q1 {solver} jump", "case": "303->283 K", "order": 1, "cells": n0,
-                     "solver": solver, "failed": "", **_run_isolated(n0, 1, solver, 283.0)})
+                     "solver": solver, "failed": "", **run_isolated(__file__, [n0, 1, solver, 283.0])})
     keys = []
     for r in rows:
         keys += [k for k in r if k not in keys]
