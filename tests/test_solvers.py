@@ -171,10 +171,24 @@ def test_kept_pardiso_switches_to_superlu_when_it_fails(systems, monkeypatch):
 
     def boom(self, phase, A, b=None):
         raise RuntimeError("simulated PARDISO failure")
+    good = factorize(K)  # factorised before the failure; its solves fail below
     monkeypatch.setattr(solvers._PardisoHandle, "call", boom)
     lu = factorize(K)
     assert lu.backend == "superlu"
     assert np.linalg.norm(K @ lu.solve(b) - b) <= 1e-10 * np.linalg.norm(b)
+    with pytest.raises(RuntimeError, match="replaced"):  # the failed factorisation released the handle
+        good.solve(b)
+    fresh = solvers.kept_factorizer("pardiso")
+    monkeypatch.undo()
+    later = fresh(K)
+
+    def solve_fails(self, phase, A, b=None):
+        if phase == 33:
+            raise RuntimeError("simulated PARDISO solve failure")
+        return calls(self, phase, A, b)
+    calls = solvers._PardisoHandle.call
+    monkeypatch.setattr(solvers._PardisoHandle, "call", solve_fails)
+    assert np.linalg.norm(K @ later.solve(b) - b) <= 1e-10 * np.linalg.norm(b) and later.backend == "superlu"
 
 
 def test_missing_optional_solver_message(monkeypatch):

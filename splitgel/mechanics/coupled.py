@@ -140,6 +140,8 @@ def _on_pattern(M, cache, structure):
         cache["pattern"] = (S.indptr, S.indices, rows * S.shape[1] + S.indices)
     indptr, indices, keys = cache["pattern"]
     M = sp.csr_matrix(M)
+    if keys.size == 0:
+        return M
     M.sort_indices()
     rows = np.repeat(np.arange(M.shape[0], dtype=np.int64), np.diff(M.indptr))
     mine = rows * M.shape[1] + M.indices

@@ -291,6 +291,7 @@ class _PardisoHandle:
             except Exception:  # pragma: no cover - nothing held, or the interpreter is shutting down
                 pass
         self.pattern, self.n = None, 0
+        self.generation += 1  # a factor made before is gone: its PardisoLU must not solve
 
     def __del__(self):
         self.release()
@@ -366,7 +367,12 @@ class PardisoLU:
             return x
         if self.handle.generation != self.generation:
             raise RuntimeError("a later factorisation in this PARDISO handle replaced this one")
-        x = self.handle.call(33, self.A, b)
+        try:
+            x = self.handle.call(33, self.A, b)
+        except RuntimeError as exc:
+            log.info("pardiso solve failed (%s): SuperLU instead", exc)
+            self._switch()
+            return self.solve(b)
         if not self.checked:
             self.checked = True
             if not _good(self.A, x, b):
