@@ -13,8 +13,10 @@ log(unknowns) over the sizes from 8^3 Q2 / 16^3 Q1 (14.7k unknowns) up, per elem
 order: about 1 for a solver that scales, 2 for a direct factorisation in 3-D.  The
 goals of issue 10 (a slope of at most 1.2, 16^3 Q2 at most 6 s per step under 6 GB) are
 stated against the measured numbers; the case passes when every run completes its steps.
-The first steps are the stiffest of a run (the bath's jump), so the per-step figures are
-an upper estimate of a whole run's mean.
+The first steps are not a run's mean: how many fresh factorisations they need depends on
+how each mesh meets the bath's jump (measured with PARDISO: 22 in the first 10 steps of
+8^3 Q2, 2 of 12^3), so the per-step figures and their slope are rough.  Whole runs to
+equilibrium (8^3 and 16^3 Q2) are in docs/accuracy.md.
 
 Wall times depend on the machine (2 cores here) and its load, and on whether pypardiso
 is installed (``pip install splitgel[pardiso]``): the report says which solver ran.

@@ -337,6 +337,8 @@ class PardisoLU:
 
     def __init__(self, K, handle, checked=False):
         A = sp.csr_matrix(K, dtype=float)
+        if A is K:  # sorted and given 32-bit indices below: not the caller's matrix
+            A = A.copy()
         A.sort_indices()
         A.indptr, A.indices = A.indptr.astype(np.int32), A.indices.astype(np.int32)
         self.A, self.handle, self.checked = A, handle, bool(checked)
