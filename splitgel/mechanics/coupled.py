@@ -105,15 +105,18 @@ def _ones(M):
 
 
 def _cell_stencil(mesh):
-    """The cells sharing a vertex with each cell (itself included), as a pattern of ones: a
-    superset of the transport's stencil (facet neighbours, and edge neighbours through the
-    cross terms of a deformed cell's mobility)."""
+    """The transport's stencil as a pattern of ones: each cell, its facet neighbours and the
+    cells sharing an edge with it (3-D; in 2-D a vertex), which the cross terms of a deformed
+    cell's mobility bring in.  Corner neighbours in 3-D are left out: their explicit zeros
+    would only add fill to the factorisation."""
     nv, nc = mesh.t.shape
+    dim = mesh.p.shape[0]
     incidence = sp.csr_matrix((np.ones(nv * nc), (np.repeat(np.arange(nc), nv), mesh.t.T.ravel())),
                               shape=(nc, mesh.p.shape[1]))
-    S = (incidence @ incidence.T).tocsr()
-    S.data[:] = 1.0
-    return S
+    shared = (incidence @ incidence.T).tocsr()  # vertices two cells share
+    shared.data = (shared.data >= dim - 1).astype(float)
+    shared.eliminate_zeros()
+    return shared
 
 
 def _scale_rows(M, d):
