@@ -18,6 +18,11 @@ how each mesh meets the bath's jump (measured with PARDISO: 22 in the first 10 s
 8^3 Q2, 2 of 12^3), so the per-step figures and their slope are rough.  Whole runs to
 equilibrium (8^3 and 16^3 Q2) are in docs/accuracy.md.
 
+Each finished size is written to ``bench_cube_transient_rows.jsonl`` at once, and a run
+started again on the same folder skips the sizes done: run the module as a script
+(``python validation/bench_cube_transient.py``, in the folder to write to) to continue a
+stopped run; ``splitgel validate`` starts its report folder afresh.
+
 Wall times depend on the machine (2 cores here) and its load, and on whether pypardiso
 is installed (``pip install splitgel[pardiso]``): the report says which solver ran.
 """
@@ -138,7 +143,9 @@ def run(out: Path, quick: bool = False):
 
     plan = QUICK if quick else FULL
     # each finished size is written at once and kept: a run stopped part-way (the big meshes take
-    # many minutes) continues where it stopped when started again on the same folder
+    # many minutes) continues where it stopped when started again on the same folder.  `splitgel
+    # validate` starts its report folder afresh; `python bench_cube_transient.py` in a folder of
+    # one's own continues there
     done_file = Path(out) / f"{NAME}_rows.jsonl"
     done = {}
     if done_file.exists():
