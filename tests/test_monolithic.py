@@ -77,6 +77,23 @@ def test_coupled_jacobian_matches_central_differences(monkeypatch, transfer):
     assert 1e-6 < errors[("R_mu", "u")] < 1e-2
 
 
+def test_coupled_matrix_keeps_one_sparsity_pattern(monkeypatch):
+    """The start (mu uniform, so the limiter's derivative vanishes; the mesh state, so the flux
+    has no cross terms) and a deformed, non-uniform state give the same pattern: a direct solver
+    keeps its symbolic analysis for the run (PARDISO re-analysed at 16 of the 4^3 cube's 19
+    factorisations without it).  Without ``_on_pattern`` the two patterns differ."""
+    tr, g = _coupled_system(monkeypatch)
+    n = tr.mech.ndofs
+    x = g["x0"].copy()
+    xc = tr.mech._centroids
+    x[n:] += 2e-3 * np.sin(3 * xc[0] + 2 * xc[1] - xc[2])
+    x[:n][g["free"][:n]] += 1e-4 * np.random.default_rng(2).standard_normal(int(g["free"][:n].sum()))
+    K0, K1 = g["tangent"](g["x0"]), g["tangent"](x)
+    assert K0.nnz == K1.nnz
+    np.testing.assert_array_equal(K0.indptr, K1.indptr)
+    np.testing.assert_array_equal(K0.indices, K1.indices)
+
+
 def test_reconstruction_derivative_matches_brute_force(monkeypatch):
     tr, _ = _coupled_system(monkeypatch)
     recon = tr.mech.recon
