@@ -181,12 +181,12 @@ def test_kept_pardiso_switches_to_superlu_when_it_fails(systems, monkeypatch):
     fresh = solvers.kept_factorizer("pardiso")
     monkeypatch.undo()
     later = fresh(K)
+    call = solvers._PardisoHandle.call
 
     def solve_fails(self, phase, A, b=None):
         if phase == 33:
             raise RuntimeError("simulated PARDISO solve failure")
-        return calls(self, phase, A, b)
-    calls = solvers._PardisoHandle.call
+        return call(self, phase, A, b)
     monkeypatch.setattr(solvers._PardisoHandle, "call", solve_fails)
     assert np.linalg.norm(K @ later.solve(b) - b) <= 1e-10 * np.linalg.norm(b) and later.backend == "superlu"
 

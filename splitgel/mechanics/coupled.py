@@ -131,7 +131,7 @@ def _on_pattern(M, cache, structure):
     call and kept in ``cache``): explicit zeros where ``M`` has none.
 
     Sparse products drop the entries that cancel, the limiter's derivative is exactly zero
-    where a cell is an extremum, and a cell without mobility has no flux entries, so the
+    where a cell is an extremum, and the mesh state's flux has no cross terms, so the
     coupled matrix's pattern would change from one tangent to the next.  A fixed one lets a
     direct solver keep its symbolic analysis (PARDISO's is 40 % of a factorisation at 15k
     unknowns).  ``M`` with an entry outside the superset is returned as it is.
@@ -182,8 +182,8 @@ def coupled_tangent(mech, transfer: PointValues, balance, T, x):
         return keep @ (_ones(Bq) @ _ones(jac))
     B = _on_pattern(keep @ (Bq @ jac), mech._coupled_pattern.setdefault(type(transfer).__name__, {}), structure)
     dJp = dV.sum(axis=1) / mech.dx.sum(axis=1)[:, None]  # d(cell mean of J')/du_e
-    Cq = sp.csr_matrix((dJp.ravel(), (crow, mech.gdofs.ravel())), shape=(m, n))
-    C = _on_pattern(Cq @ keep, mech._coupled_pattern.setdefault("C", {}), lambda: _ones(Cq) @ keep)
+    C = sp.csr_matrix((dJp.ravel(), (crow, mech.gdofs.ravel())), shape=(m, n))
+    C.data *= mech.free[C.indices]  # the constrained columns out, on C's own (fixed) pattern
     A = _on_pattern(balance.jacobian(mech.transport_fields(u), mu), mech._coupled_pattern.setdefault("A", {}),
                     lambda: _cell_stencil(mech.mesh))
     return sp.bmat([[K, B], [_scale_rows(C, -dt * balance.storage), -dt * A]], format="csc")
@@ -204,8 +204,7 @@ def kept_factorization(mech):
     cache = mech._coupled_cache
     if cache is None or cache.lu is None or getattr(mech, "_coupled_origin", None) is None:
         return None
-    return {**mech._coupled_origin, "pivoting": bool(cache.lu.pivoting),
-            "backend": getattr(cache.lu, "backend", "superlu")}
+    return {**mech._coupled_origin, "pivoting": bool(cache.lu.pivoting), "backend": cache.lu.backend}
 
 
 def restore_factorization(mech, transfer: PointValues, kept, T, balance):

@@ -178,7 +178,7 @@ class GelMechanics:
         self._coupled_origin = None
         #: the coupled blocks' sparsity maps (mechanics.coupled._index_maps)
         self._coupled_index = None
-        #: the coupled blocks' structural patterns (B per field transfer, C, the flux block;
+        #: the coupled blocks' structural patterns (B per field transfer, the flux block;
         #: mechanics.coupled._on_pattern): a fixed pattern keeps PARDISO's analysis for the run
         self._coupled_pattern = {}
         #: the last displacement's (u, F, F') (see :meth:`kinematics`)

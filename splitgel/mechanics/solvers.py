@@ -119,6 +119,9 @@ class SymmetricLU:
         Whether this factorisation is the pivoting one.
     """
 
+    #: which solver factorised (as :class:`PardisoLU`'s)
+    backend = "superlu"
+
     def __init__(self, K, stats=None, pivoting=None):
         self.A = sp.csc_matrix(K)
         self.stats = stats
@@ -263,6 +266,7 @@ class _PardisoHandle:
         self.n = 0
         #: symbolic analyses made (one per new sparsity pattern)
         self.analyses = 0
+        self._perm = np.zeros(0, dtype=np.int32)
 
     def call(self, phase, A, b=None):
         import ctypes
@@ -272,7 +276,9 @@ class _PardisoHandle:
         b = np.zeros(n) if b is None else np.ascontiguousarray(b, dtype=float)
         x = np.zeros_like(b)
         err = ctypes.c_int32(0)
-        perm = np.zeros(n, dtype=np.int32)
+        if self._perm.size != n:  # unused (no user ordering), but PARDISO reads an array of n
+            self._perm = np.zeros(n, dtype=np.int32)
+        perm = self._perm
         self.fn(self.pt.ctypes.data_as(ctypes.POINTER(self.ctype)), ctypes.byref(ctypes.c_int32(1)),
                 ctypes.byref(ctypes.c_int32(1)), ctypes.byref(ctypes.c_int32(11)), ctypes.byref(ctypes.c_int32(phase)),
                 ctypes.byref(ctypes.c_int32(n)), A.data.ctypes.data_as(f64), A.indptr.ctypes.data_as(i32),
