@@ -31,20 +31,50 @@ def test_point_reconstruction_is_exact_for_a_linear_field_inside():
     assert got == pytest.approx(a + pts @ b, abs=1e-12)
 
 
-def test_point_on_a_bath_facet_takes_the_bath_value_and_values_stay_in_range():
+def test_point_on_a_bath_facet_takes_the_bath_value_and_bounded_values_stay_in_range():
     mesh = box([1.0, 1.0, 1.0], 4)
     bath = mesh.boundaries["xmax"]
     rng = np.random.default_rng(3)
     v = rng.uniform(-1.0, 0.0, mesh.t.shape[1])
     pts = np.array([[1.0, 0.3, 0.6], [0.0, 0.0, 0.0], [0.9, 0.9, 0.1], [0.37, 0.61, 0.13]])
-    got = PointReconstruction(mesh, pts, bath).values(v, 0.5)
+    rec = PointReconstruction(mesh, pts, bath)
+    got = rec.values(v, 0.5, bounds=(v.min(), 0.5))
     assert got[0] == 0.5
     assert np.all(got[1:] >= v.min() - 1e-14) and np.all(got[1:] <= 0.5 + 1e-14)
-    # a symmetry corner of a field falling outward: the value does not exceed the cell's (no overshoot)
-    mesh2 = box([1.0, 1.0, 1.0], 4)
-    v2 = -np.sum(_centroids(mesh2) ** 2, axis=0)
-    corner = PointReconstruction(mesh2, np.zeros((1, 3))).values(v2)[0]
+    # unbounded (mu), the variation toward the closed corner (0, 0, 0) is not held to the range
+    free = rec.values(v, 0.5)
+    assert free[0] == 0.5 and free[3] == pytest.approx(got[3], abs=1e-14)  # an interior cell: as before
+    assert not (v.min() - 1e-14 <= free[1] <= 0.5 + 1e-14)
+    # a symmetry corner of a field falling outward, as a temperature: not above its bounds
+    v2 = -np.sum(_centroids(mesh) ** 2, axis=0)
+    corner = PointReconstruction(mesh, np.zeros((1, 3))).values(v2, bounds=(v2.min(), v2.max()))[0]
     assert corner <= v2.max() + 1e-14
+
+
+@pytest.mark.parametrize("n", [4, 8])
+def test_a_symmetric_extremum_at_a_closed_corner_is_not_flattened(n):
+    """v = -|x|^2 on [0, 1]^3 with closed (symmetry) faces at 0: the corner cell is the field's
+    maximum.  A range limiter flattens it (error 1.36 h^2 at its far quadrature point); the
+    reconstruction keeps its exact centre gradient, so the error is the curvature's,
+    0.25 h^2, and the corner's point value approaches the true 0 from the cell mean -h^2."""
+    mech = GelMechanics(box([1.0, 1.0, 1.0], n), GEL, F0=2.0, order=2)
+    xq = np.asarray(mech.sbasis.global_coordinates())
+    dx = mech.sbasis.dx
+    bath = np.concatenate([mech.mesh.boundaries[f] for f in ("xmax", "ymax", "zmax")])
+    rec = QuadratureReconstruction(mech.mesh, xq, dx, bath)
+    exact = -np.sum(xq ** 2, axis=0)
+    v = (exact * dx).sum(1) / dx.sum(1)
+    h = 1.0 / n
+    c = int(np.argmax(v))
+    q = rec.values(v, -3.0)
+    assert np.max(np.abs(q[c] - exact[c])) < 0.3 * h ** 2
+    assert (q[c] * dx[c]).sum() / dx[c].sum() == pytest.approx(v[c], abs=1e-14)
+    corner = PointReconstruction(mech.mesh, np.zeros((1, 3)), bath).values(v, -3.0)[0]
+    assert v[c] < corner <= 0.6 * h ** 2
+    # bounded to the cell values' range (a temperature), the corner cell keeps its mean
+    qb = rec.values(v, -3.0, bounds=(-3.0, v.max()))
+    assert qb[c].max() <= v.max() + 1e-14
+    assert np.max(np.abs(qb[c] - exact[c])) > 1.3 * h ** 2  # flattened, as a range limiter does
 
 
 def test_quadrature_reconstruction_keeps_cell_means_and_is_exact_for_linear_fields():

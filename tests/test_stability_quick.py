@@ -75,8 +75,10 @@ def _run(tmp_path, scene, *sets):
 
 
 def test_failed_first_step_writes_no_null(tmp_path):
-    # the split fails at the first step here (the spinodal); the coupled Newton goes on to tbar ~1.5
-    s = _run(tmp_path, "cube_method1.toml", "initial.T=297.0", "bath.T=310.0", "time.dt_min=1e-6",
+    # the split fails at the first step here (the spinodal), which may not be cut below dt0; the coupled
+    # Newton goes on to tbar ~1.5.  (With dt0 = dt_min = 1e-6 the first step passes since the corner cell's
+    # reconstruction is no longer flattened, and the split fails at the second.)
+    s = _run(tmp_path, "cube_method1.toml", "initial.T=297.0", "bath.T=310.0", "time.dt0=1e-5", "time.dt_min=1e-5",
              'time.coupling="fixed-stress"')
     assert s["status"] == "failed" and s["steps"] == 0
     assert s["totals"]["dt_min_used"] is not None

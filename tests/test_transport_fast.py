@@ -112,3 +112,21 @@ def test_old_solver_names_warn_and_run_gmres_lu():
 
     with pytest.raises(InputError, match="unknown transport solver"):
         solver_name("cg")
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_harmonic_face_mean_is_the_inverse_of_the_mean_inverse(d):
+    """2 A (A + B)^-1 B (closed-form adjugate) against ((A^-1 + B^-1) / 2)^-1, symmetric to
+    round-off; equal cells give their own value, a non-conducting cell a closed face."""
+    from splitgel.transport.bridge import _harmonic
+
+    rng = np.random.default_rng(d)
+    M = rng.normal(size=(2, 50, d, d))
+    A, B = (m @ np.swapaxes(m, 1, 2) + 0.1 * np.eye(d) for m in M)
+    B[0] = A[0]
+    B[1] = 0.0
+    got = _harmonic(A, B)
+    ref = np.linalg.inv((np.linalg.inv(A[2:]) + np.linalg.inv(B[2:])) / 2)
+    assert np.allclose(got[2:], ref, rtol=1e-11, atol=1e-13 * np.abs(ref).max())
+    assert np.array_equal(got, np.swapaxes(got, 1, 2))
+    assert np.array_equal(got[0], A[0]) and np.all(got[1] == 0.0)

@@ -12,11 +12,26 @@ at the cell's centroid.  Its value at a point ``x`` of cell ``c`` is
   ``(2 (x_f - x_c), 0)``, i.e. zero normal gradient.
 
 The fit is exact for linear fields away from closed boundaries, and linear in the cell
-values and the boundary value (:func:`gradient_operator`).  The value is then limited
-to the range of the values it was fitted to (the cell, its neighbours, and the
-boundary value where the cell touches the bath): a point value never overshoots, and
-extrapolating to a symmetry corner cannot put a cooling gel's centre above its initial
-temperature.
+values and the boundary value (:func:`gradient_operator`).  The variation along the
+cell's own facets and toward the bath is then limited to the range of the values it was
+fitted to (the cell, its neighbours, and the boundary value where the cell touches the
+bath), so that a point value does not overshoot at a front.
+
+The variation normal to a closed facet (a symmetry plane, a substrate, a sealed face) is
+held to a wider range.  The field has zero normal slope there, so a cell on a closed
+facet is a smooth extremum of the field along its normal, whose value at the facet lies
+beyond the cell's mean; a range limiter flattens it (Barth-Jespersen zeroes the whole
+gradient of the cell at a symmetry corner, the centre of a symmetric body), which made the
+stretch at the cube's centre reach half its change 1.3-3.4 % early on the shipped 8^3 mesh.
+The range of the normal part is widened by what a parabola symmetric about the facet,
+through the cell and the cell across from it, puts beyond the cell: a quarter of their
+difference per closed facet (the parabola's value at the facet is a sixth beyond, its
+linear reconstruction's at the nearest Gauss point about a fifth).  A cell with no cell
+across (a one-cell-thick region between a closed facet and the bath) gets no widening:
+there the field is a front, not an extremum.  Where the field obeys a maximum principle
+(temperature) the caller also passes its physical range (``bounds``): a cooling gel's
+centre never rises above its initial temperature.  The chemical potential gets no such
+bound: the exact solution leaves its initial range (the Mandel-Cryer dip).
 
 Two uses: point values at probes (:class:`PointReconstruction`, where a point on a
 bath facet gets the bath value itself and a point on an element boundary the mean over
@@ -27,6 +42,8 @@ potential at its face rather than its own lagging mean.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -41,7 +58,17 @@ def neighbours(mesh) -> np.ndarray:
     return np.where(a == np.arange(t2f.shape[1])[None, :], b, a)
 
 
-def gradient_operator(mesh, xc, fixed, other=None):
+class LeastSquaresFit(NamedTuple):
+    """What :func:`gradient_operator` builds; see there."""
+
+    G: list
+    gb: np.ndarray
+    touches: np.ndarray
+    normal: np.ndarray
+    across: np.ndarray
+
+
+def gradient_operator(mesh, xc, fixed, other=None) -> LeastSquaresFit:
     """The least-squares cell gradients as linear maps of the cell values and the boundary value.
 
     Parameters
@@ -61,6 +88,13 @@ def gradient_operator(mesh, xc, fixed, other=None):
     gb : ndarray (dim, ncells)
     touches : ndarray (ncells,) of bool
         Cells with a fixed-value facet (their range includes the boundary value).
+    normal : ndarray (ncells, dim, dim)
+        The orthogonal projector onto the span of each cell's closed facets' mirror
+        directions (zero for a cell with no closed facet).
+    across : ndarray (nfacets per cell, ncells) of int
+        For each closed facet of a cell, the neighbour across the cell's opposite facet
+        (the one facing most nearly away); -1 where there is none (a boundary there, or a
+        facet that is not closed).
     """
     dim, ncells = xc.shape
     xf = mesh.p[:, mesh.facets].mean(axis=1)
@@ -74,6 +108,15 @@ def gradient_operator(mesh, xc, fixed, other=None):
     w = 1.0 / np.sum(d * d, axis=0)  # (nf, ncells)
     A = np.einsum("fc,ifc,jfc->cij", w, d, d)
     k = np.einsum("cij,jfc->ifc", np.linalg.inv(A), d * w[None])  # weight of each facet's difference
+    closed = ~interior & ~bath
+    unit = np.where(closed[None], d, 0.0) * np.sqrt(w)[None]
+    lam, V = np.linalg.eigh(np.einsum("ifc,jfc->cij", unit, unit))
+    # a direction the closed facets barely span (two normals within 60 degrees) stays limited
+    V = np.where((lam > 0.5)[:, None, :], V, 0.0)
+    normal = np.einsum("cik,cjk->cij", V, V)
+    facing = np.einsum("ifc,igc->fgc", unit, d * np.sqrt(w)[None])  # closed facet f . facet g
+    opposite = np.argmin(facing, axis=1)  # (nf, ncells)
+    across = np.where(closed, np.take_along_axis(other, opposite, axis=0), -1)
     G, gb = [], np.zeros((dim, ncells))
     for i in range(dim):
         rows, cols, vals = [], [], []
@@ -87,7 +130,7 @@ def gradient_operator(mesh, xc, fixed, other=None):
         G.append(sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                shape=(ncells, ncells)))
         gb[i] = np.sum(np.where(bath, k[i], 0.0), axis=0)
-    return G, gb, bath.any(axis=0)
+    return LeastSquaresFit(G, gb, bath.any(axis=0), normal, across)
 
 
 def _neighbour_range(other, v, v_b, touches):
@@ -100,11 +143,33 @@ def _neighbour_range(other, v, v_b, touches):
 
 
 def _limit(v, delta, lo, hi):
-    """Barth-Jespersen factor per cell: ``v + phi delta`` stays in ``[lo, hi]`` (delta (ncells, npts))."""
+    """Barth-Jespersen factor per cell: ``v + phi delta`` stays in ``[lo, hi]`` (delta (ncells, npts);
+    ``v`` per cell, or per point)."""
+    v = v if np.ndim(v) == 2 else np.asarray(v)[:, None]
+    lo, hi = np.asarray(lo), np.asarray(hi)
+    lo, hi = (lo[:, None], hi[:, None]) if lo.ndim == 1 else (lo, hi)
     with np.errstate(divide="ignore", invalid="ignore"):
-        up = np.where(delta > 0, (hi - v)[:, None] / delta, np.inf)
-        down = np.where(delta < 0, (lo - v)[:, None] / delta, np.inf)
+        up = np.where(delta > 0, (hi - v) / delta, np.inf)
+        down = np.where(delta < 0, (lo - v) / delta, np.inf)
     return np.clip(np.minimum(up, down).min(axis=1), 0.0, 1.0)
+
+
+def _parabola_allowance(across, v):
+    """Per cell: a quarter of the difference to the cell across from each closed facet, summed."""
+    diff = np.where(across >= 0, np.abs(v[np.maximum(across, 0)] - v[None, :]), 0.0)
+    return 0.25 * diff.sum(axis=0)
+
+
+def _limited(v, along, normal, lo, hi, wide, bounds):
+    """``v + phi along + psi normal`` per point: ``along`` limited to the local range ``[lo, hi]``,
+    ``normal`` (the variation toward closed facets) to that range widened by ``wide``, and to
+    ``bounds`` where given."""
+    out = v[:, None] + _limit(v, along, lo, hi)[:, None] * along
+    nlo, nhi = lo - wide, hi + wide
+    if bounds is not None:
+        nlo, nhi = np.maximum(nlo, float(bounds[0])), np.minimum(nhi, float(bounds[1]))
+    base = np.clip(out, nlo[:, None], nhi[:, None])  # v itself may sit a round-off outside bounds
+    return out + _limit(base, normal, nlo, nhi)[:, None] * normal
 
 
 class QuadratureReconstruction:
@@ -128,22 +193,24 @@ class QuadratureReconstruction:
         fixed = np.zeros(mesh.facets.shape[1], bool)
         fixed[np.asarray(fixed_facets, dtype=np.int64)] = True
         xc = np.einsum("icq,cq->ic", xq, dx) / dx.sum(axis=1)
-        self.G, self.gb, self.touches = gradient_operator(mesh, xc, fixed, self.other)
+        self.G, self.gb, self.touches, self.normal, self.across = gradient_operator(mesh, xc, fixed, self.other)
         self.offset = xq - xc[:, :, None]
         #: the distance-2 colouring of the cells, made on the first :meth:`jacobian`
         self._colours = None
 
-    def _delta_and_limiter(self, v, v_b):
-        g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
-        delta = np.einsum("icq,ic->cq", self.offset, g)
-        lo, hi = _neighbour_range(self.other, v, float(v_b), self.touches)
-        return delta, _limit(v, delta, lo, hi)
+    def values(self, v, v_b=0.0, bounds=None) -> np.ndarray:
+        """The field at the quadrature points, shape (ncells, nqp).
 
-    def values(self, v, v_b=0.0) -> np.ndarray:
-        """The field at the quadrature points, shape (ncells, nqp)."""
+        ``bounds = (lo, hi)``: the field's physical range (a temperature's), to which the
+        variation toward closed facets is limited; None (mu): not limited.
+        """
         v = np.asarray(v, float)
-        delta, phi = self._delta_and_limiter(v, v_b)
-        return v[:, None] + phi[:, None] * delta
+        g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
+        gn = np.einsum("cij,jc->ic", self.normal, g)
+        normal = np.einsum("icq,ic->cq", self.offset, gn)
+        along = np.einsum("icq,ic->cq", self.offset, g - gn)
+        lo, hi = _neighbour_range(self.other, v, float(v_b), self.touches)
+        return _limited(v, along, normal, lo, hi, _parabola_allowance(self.across, v), bounds)
 
     def jacobian(self, v, v_b=0.0):
         """``d values / d v``: sparse ((ncells nqp) x ncells), rows ``c nqp + q``.
@@ -213,7 +280,7 @@ class PointReconstruction:
         #: the cell across each facet, kept: the limiter needs it at every evaluation
         self.other = neighbours(mesh)
         xc = mesh.p[:, mesh.t].mean(axis=1)
-        self.G, self.gb, self.touches = gradient_operator(mesh, xc, fixed, self.other)
+        self.G, self.gb, self.touches, self.normal, self.across = gradient_operator(mesh, xc, fixed, self.other)
         size = float(np.ptp(mesh.p, axis=1).max())
         #: per point: (cells holding it, their offsets x - x_c) or None on a bath facet
         self.holders: list = []
@@ -227,19 +294,22 @@ class PointReconstruction:
                 held = np.array(held)
                 self.holders.append((held, x[:, None] - xc[:, held]))
 
-    def values(self, v, v_b=0.0) -> np.ndarray:
-        """Point values of the cell field ``v`` (ncells,) with boundary value ``v_b``."""
+    def values(self, v, v_b=0.0, bounds=None) -> np.ndarray:
+        """Point values of the cell field ``v`` (ncells,) with boundary value ``v_b``
+        (``bounds`` as in :meth:`QuadratureReconstruction.values`)."""
         v = np.asarray(v, float)
         g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
         lo, hi = _neighbour_range(self.other, v, float(v_b), self.touches)
+        wide = _parabola_allowance(self.across, v)
         out = np.empty(len(self.holders))
         for i, h in enumerate(self.holders):
             if h is None:
                 out[i] = v_b
                 continue
             cells, off = h
-            delta = np.einsum("ic,ic->c", off, g[:, cells])
-            vals = v[cells] + _limit(v[cells], delta[:, None], lo[cells], hi[cells]) * delta
+            normal = np.einsum("ic,cij,jc->c", off, self.normal[cells], g[:, cells])
+            along = np.einsum("ic,ic->c", off, g[:, cells]) - normal
+            vals = _limited(v[cells], along[:, None], normal[:, None], lo[cells], hi[cells], wide[cells], bounds)
             out[i] = float(np.mean(vals))
         return out
 

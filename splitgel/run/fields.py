@@ -29,9 +29,12 @@ class FieldTransfer:
     bath_faces : list of str
     mu_bath, T_bath : float
         The boundary values on the bath faces.
+    T_range : (float, float), optional
+        The temperature's physical range (initial and bath), which its reconstruction
+        keeps to (maximum principle); None: only the neighbour ranges.
     """
 
-    def __init__(self, mech, bath_faces, mu_bath, T_bath):
+    def __init__(self, mech, bath_faces, mu_bath, T_bath, T_range=None):
         self.mech = mech
         mesh = mech.mesh
         facets = [np.asarray(mesh.boundaries[b]) for b in bath_faces if b in (mesh.boundaries or {})]
@@ -39,38 +42,42 @@ class FieldTransfer:
         xq = np.asarray(mech.sbasis.global_coordinates())  # (dim, nel, nqp)
         self.recon = QuadratureReconstruction(mesh, xq, mech.sbasis.dx, fixed)
         self.mu_bath, self.T_bath = float(mu_bath), float(T_bath)
+        self.T_range = None if T_range is None else (float(min(T_range)), float(max(T_range)))
         #: the bath acts from t = 0+ on: the t = 0 state is the mesh state, solved with
         #: cell values (the runner switches this on once that state is made)
         self.bath_acts = False
 
-    def _at_points(self, v, v_b):
+    def _at_points(self, v, v_b, bounds=None):
         v = np.asarray(v, float)
         if not self.bath_acts or v.ndim == 0 or (np.ptp(v) == 0.0 and v[0] == v_b):
             return v  # nothing to reconstruct
-        return self.recon.values(v, v_b)
+        return self.recon.values(v, v_b, bounds)
+
+    def _T(self, T):
+        return self._at_points(T, self.T_bath, self.T_range)
 
     def solve(self, mu, T, u0, looseness=1.0):
-        return self.mech.solve(self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath), u0,
+        return self.mech.solve(self._at_points(mu, self.mu_bath), self._T(T), u0,
                                looseness=looseness)
 
     def residual(self, u, mu, T):
         """The residual at the fields the solve uses (for the branch switch's descent)."""
-        return self.mech.residual(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
+        return self.mech.residual(u, self._at_points(mu, self.mu_bath), self._T(T))
 
     def energy(self, u, mu, T):
         """The energy at the fields the solve uses (for the branch switch's descent)."""
-        return self.mech.energy(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
+        return self.mech.energy(u, self._at_points(mu, self.mu_bath), self._T(T))
 
     def tangent(self, u, mu, T):
         """The drained tangent at the fields the solve used (the stability monitor's operator)."""
-        return self.mech.tangent(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
+        return self.mech.tangent(u, self._at_points(mu, self.mu_bath), self._T(T))
 
     def solve_coupled(self, mu0, T, u0, balance, looseness=1.0):
         """Displacement and cell mu together, mu reconstructed at the quadrature points
         (:func:`splitgel.mechanics.coupled.solve_coupled`)."""
         from ..mechanics.coupled import solve_coupled
 
-        return solve_coupled(self.mech, _Reconstructed(self), mu0, self._at_points(T, self.T_bath), u0,
+        return solve_coupled(self.mech, _Reconstructed(self), mu0, self._T(T), u0,
                              balance, looseness)
 
     def restore_factorization(self, kept, balance):
@@ -81,7 +88,7 @@ class FieldTransfer:
         restore_factorization(self.mech, _Reconstructed(self), kept, kept["T"], balance)
 
     def cell_fields(self, u, mu, T):
-        return self.mech.cell_fields(u, self._at_points(mu, self.mu_bath), self._at_points(T, self.T_bath))
+        return self.mech.cell_fields(u, self._at_points(mu, self.mu_bath), self._T(T))
 
     def __getattr__(self, name):
         return getattr(self.mech, name)

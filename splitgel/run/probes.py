@@ -37,12 +37,15 @@ class Probes:
         ``"3d"``, ``"plane_strain"`` or ``"axisymmetric"`` (names the displacement columns).
     J0 : float
         ``det F0`` (for scenes without mechanics).
+    T_range : (float, float), optional
+        The temperature's physical range, which its point values keep to.
     """
 
-    def __init__(self, points: dict, mesh, mech, bath_faces=(), kind="3d", J0=1.0):
+    def __init__(self, points: dict, mesh, mech, bath_faces=(), kind="3d", J0=1.0, T_range=None):
         from ..mechanics.points import PointEvaluator
 
         self.names = list(points)
+        self.T_range = T_range
         self._warned = set()  # probes whose inverted map was reported
         self.J0 = float(J0)
         if not self.names:
@@ -62,7 +65,7 @@ class Probes:
             return {}
         mu_p = self.cells_at.values(mu, mu_bath) if np.ndim(mu) else np.full(len(self.names), float(mu))
         T_b = T_bath if T_bath is not None else float(np.mean(T))
-        T_p = self.cells_at.values(T, T_b) if np.ndim(T) else np.full(len(self.names), float(T))
+        T_p = self.cells_at.values(T, T_b, self.T_range) if np.ndim(T) else np.full(len(self.names), float(T))
         out = {n: {} for n in self.names}
         if self.mech_at is not None:
             J = self.mech_at.J(u)

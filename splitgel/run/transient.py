@@ -198,11 +198,14 @@ class TransientRun:
         else:
             Ibar0 = float(np.sum(np.square(F0)) / J0 ** (2 / 3))
             self.mech = FrozenMechanics(ncells, dim, J0, Ibar0)
-        self.probes = Probes(self.points, mesh, self.mech if self.has_mech else None, faces, setup.scene.kind, J0)
+        T_gel, mu_gel = setup.T_init, setup.mu_init
+        # heat conduction keeps T between its initial and bath values, and so do its point values
+        T_range = (float(T_gel), float(T1))
+        self.probes = Probes(self.points, mesh, self.mech if self.has_mech else None, faces, setup.scene.kind, J0,
+                             T_range)
         self.mu_bath, self.T_bath = float(mu_bath), float(T1)
         if self.has_mech and sv.field_transfer == "linear":
-            self.mech = FieldTransfer(self.mech, faces, mu_bath, T1)
-        T_gel, mu_gel = setup.T_init, setup.mu_init
+            self.mech = FieldTransfer(self.mech, faces, mu_bath, T1, T_range)
         self.T_init = np.full(ncells, float(T_gel))
         self.mu_init = np.full(ncells, float(mu_gel))
         # a checkpoint written before solver.transport_engine existed resumes on its default, the engine it ran
