@@ -7,6 +7,8 @@ facets, each cell's quadrature mean, and the range of the values fitted.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -16,6 +18,7 @@ from splitgel.mesh import box
 from splitgel.mesh.reconstruct import PointReconstruction, QuadratureReconstruction
 
 GEL = Gel(Nv=0.01)
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _centroids(mesh):
@@ -137,3 +140,18 @@ def test_a_probe_where_the_map_is_inverted_has_an_empty_stretch():
     assert vals["tip"]["J"] <= 0 and vals["tip"]["stretch"] is None
     assert vals["base"]["stretch"] is not None and vals["base"]["J"] > 0
     json.dumps(json_clean(vals))  # the summary can be written
+
+
+def test_heat_probe_at_the_symmetry_corner_lies_between_its_cell_and_the_initial_temperature():
+    """Cooling from 303 K: the centre of the cube (corner D of the eighth) is the hottest point,
+    hotter than the mean of its cell and never above 303 K (the probe keeps to [bath, initial])."""
+    import splitgel
+
+    rows = []
+    for _t, s in splitgel.simulate(ROOT / "studies" / "cube_heat_only.toml",
+                                  overrides={"mesh.cells": [4, 4, 4], "time.end": 0.02}):
+        rows.append((s.T[0], s.probes["D"]["T"]))
+    cell, point = np.array(rows[1:]).T
+    cooled = cell < 303.0 - 1e-3
+    assert cooled.sum() > 5
+    assert np.all(point[cooled] > cell[cooled]) and np.all(point <= 303.0)

@@ -167,7 +167,10 @@ def _limited(v, along, normal, lo, hi, wide, bounds):
     out = v[:, None] + _limit(v, along, lo, hi)[:, None] * along
     nlo, nhi = lo - wide, hi + wide
     if bounds is not None:
-        nlo, nhi = np.maximum(nlo, float(bounds[0])), np.minimum(nhi, float(bounds[1]))
+        blo, bhi = float(bounds[0]), float(bounds[1])
+        if not blo <= bhi:
+            raise ValueError(f"bounds must be (lo, hi) with lo <= hi, got {bounds!r}")
+        nlo, nhi = np.maximum(nlo, blo), np.minimum(nhi, bhi)
     base = np.clip(out, nlo[:, None], nhi[:, None])  # v itself may sit a round-off outside bounds
     return out + _limit(base, normal, nlo, nhi)[:, None] * normal
 

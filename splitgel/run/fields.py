@@ -30,8 +30,9 @@ class FieldTransfer:
     mu_bath, T_bath : float
         The boundary values on the bath faces.
     T_range : (float, float), optional
-        The temperature's physical range (initial and bath), which its reconstruction
-        keeps to (maximum principle); None: only the neighbour ranges.
+        The temperature's physical range ``(lo, hi)`` (between its initial and bath
+        values), which its reconstruction keeps to (maximum principle); None: only the
+        neighbour ranges.
     """
 
     def __init__(self, mech, bath_faces, mu_bath, T_bath, T_range=None):
@@ -42,7 +43,7 @@ class FieldTransfer:
         xq = np.asarray(mech.sbasis.global_coordinates())  # (dim, nel, nqp)
         self.recon = QuadratureReconstruction(mesh, xq, mech.sbasis.dx, fixed)
         self.mu_bath, self.T_bath = float(mu_bath), float(T_bath)
-        self.T_range = None if T_range is None else (float(min(T_range)), float(max(T_range)))
+        self.T_range = T_range
         #: the bath acts from t = 0+ on: the t = 0 state is the mesh state, solved with
         #: cell values (the runner switches this on once that state is made)
         self.bath_acts = False

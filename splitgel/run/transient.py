@@ -200,7 +200,7 @@ class TransientRun:
             self.mech = FrozenMechanics(ncells, dim, J0, Ibar0)
         T_gel, mu_gel = setup.T_init, setup.mu_init
         # heat conduction keeps T between its initial and bath values, and so do its point values
-        T_range = (float(T_gel), float(T1))
+        T_range = (min(float(T_gel), float(T1)), max(float(T_gel), float(T1)))
         self.probes = Probes(self.points, mesh, self.mech if self.has_mech else None, faces, setup.scene.kind, J0,
                              T_range)
         self.mu_bath, self.T_bath = float(mu_bath), float(T1)
