@@ -14,6 +14,22 @@ with a contact pressure on a segment; with a seeded surface dimple (imperfection
 "surface", amplitude a) the surface snaps shut at a limit point of the smooth path, which
 the static sweep passes by pseudo-transient continuation (contact.relax).
 
+A crease is a first-order transition: nucleating it from a smooth surface needs the
+barrier to vanish (the wrinkle's subcritical limit point, where the seeded surface
+snaps), but it is energetically favourable earlier.  Hong, Zhao & Suo's 2.4 is that
+**energetic threshold**: the ratio at which a creased state and the smooth one have the
+same energy.  :func:`energetic_threshold` measures it for the drained gel: the path
+goes up past the snap and back down, and at each unloading point the grand potential
+of the drained gel (``GelMechanics.energy``: network + mixing - mu (J - 1), contact
+penalty included) is compared with the smooth state's at the same bath mu on the same
+seeded mesh,
+
+    dPi(mu) = Pi_creased(mu) - Pi_smooth(mu):
+
+the threshold is where dPi changes sign.  Below it the crease is metastable and, on a
+mesh, survives a little further down before it opens (its size pinned by the surface
+cells).
+
 Scene: studies/crease_layer.toml.  Run: ``python studies/crease_layer.py [--small] [--out DIR]``
 writes the run folder (``splitgel run`` files) plus ``crease.csv`` (one row per load point:
 h/H, contact pairs, creases, depth, spacing) and ``figures/crease_layer.png``.
@@ -107,6 +123,86 @@ def crease_path(overrides=(), out=None):
     return {"rows": rows, "onset": rows[onset] if onset is not None else None,
             "before": rows[onset - 1] if onset else None, "status": status, "message": message,
             "wall_time_s": time.perf_counter() - t0, "dofs": dofs, "scene": scene}
+
+
+#: the energetic threshold's path (flat-layer ratios): up past the snap, then down in steps of 0.05
+ENERGY_UP = [1.5, 2.0, 2.3, 2.5] + [round(2.55 + 0.01 * k, 3) for k in range(21)] + [2.8, 2.9]
+ENERGY_DOWN = [round(2.85 - 0.05 * k, 3) for k in range(21)]
+#: the small (test) version of that path
+ENERGY_UP_SMALL = [2.0, 2.5, 2.6, 2.65, 2.67, 2.68, 2.69, 2.7, 2.75, 2.8]
+ENERGY_DOWN_SMALL = [round(2.75 - 0.05 * k, 3) for k in range(17)]
+
+
+def _energy_path(ratios, overrides):
+    """Converged static states of the scene at the flat-layer ``ratios`` (in this order):
+    flat ratio, grand potential, contact and crease numbers; stops where the path stops."""
+    from splitgel.mechanics import ContinuationStopped
+    from splitgel.run.static import static_points
+    from splitgel.scene.loader import load_scene
+
+    mu = "[" + ", ".join(f"{layer_mu(r):.10f}" for r in ratios) + "]"
+    scene = load_scene(SCENE, list(overrides) + [f"load.mu={mu}", "output.xdmf=false", "output.figures=false"])
+    width = scene["mesh"]["size"][0]
+    rows, message = [], "done"
+    try:
+        for pt, ratio in zip(static_points(scene), ratios):
+            mech = pt["mech"]
+            rows.append({"flat": ratio, "mu": pt["mu"], "energy": mech.energy(pt["u"], pt["mu"], pt["T"]),
+                         **measure(mech, pt["u"], width)})
+    except ContinuationStopped as stop:
+        message = str(stop)
+    return rows, message
+
+
+def energetic_threshold(overrides=(), up=None, down=None):
+    """The ratio at which a closed crease and the smooth surface have the same energy.
+
+    Parameters
+    ----------
+    overrides : sequence of str
+        Scene overrides (mesh, amplitude).
+    up, down : list of float, optional
+        Flat-layer ratios of the loading path (past the snap) and of the unloading one
+        (default :data:`ENERGY_UP`, :data:`ENERGY_DOWN`).
+
+    Returns
+    -------
+    dict
+        ``rows`` (one per unloading point: ``flat``, ``dPi``, ``depth_max``,
+        ``contact_pairs``), ``threshold`` (the first sign change of dPi going down,
+        linear between the two points; None if it stays negative), ``opens_below`` (the
+        last unloading ratio still in contact), ``smooth_mismatch`` (largest relative
+        energy difference where the unloaded surface reopened: zero if the crease leaves
+        nothing behind), ``snap`` (the first loading ratio in contact), ``message``,
+        ``wall_time_s``.
+    """
+    up = ENERGY_UP if up is None else up
+    down = ENERGY_DOWN if down is None else down
+    t0 = time.perf_counter()
+    loaded, message = _energy_path(list(up) + list(down), overrides)
+    first = next((i for i, r in enumerate(loaded) if r["contact_pairs"] > 0), None)
+    snap = loaded[first]["flat"] if first is not None else None
+    unloading = loaded[len(up):]
+    # the smooth branch at the unloading points below the snap (the loading path's own where it has them)
+    below = sorted({r["flat"] for r in unloading if snap is None or r["flat"] < snap})
+    smooth, _ = _energy_path(below, overrides)
+    ref = {r["flat"]: r["energy"] for r in smooth}
+    rows, threshold, opens, mismatch = [], None, None, 0.0
+    for r in unloading:
+        if r["flat"] not in ref:
+            continue
+        d = r["energy"] - ref[r["flat"]]
+        rows.append({"flat": r["flat"], "dPi": d, "depth_max": r["depth_max"], "contact_pairs": r["contact_pairs"]})
+        if r["contact_pairs"] > 0:
+            opens = r["flat"]
+        else:
+            mismatch = max(mismatch, abs(d / ref[r["flat"]]))
+    for a, b in zip(rows, rows[1:]):
+        if a["dPi"] < 0 <= b["dPi"] and b["contact_pairs"] > 0:
+            threshold = a["flat"] + (b["flat"] - a["flat"]) * a["dPi"] / (a["dPi"] - b["dPi"])
+            break
+    return {"rows": rows, "threshold": threshold, "opens_below": opens, "smooth_mismatch": mismatch, "snap": snap,
+            "message": message, "wall_time_s": time.perf_counter() - t0}
 
 
 def write_csv(rows, path):

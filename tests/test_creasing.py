@@ -36,3 +36,30 @@ def test_the_seeded_surface_folds_into_a_closed_crease(path):
     # closed by contact: a pressure, and a penetration far below the top cell (0.047 at 8 cells, grading 6)
     assert on["max_pressure"] > 0 and on["max_penetration"] < 1e-3
     assert on["depth_max"] > 0.05
+
+
+@pytest.fixture(scope="module")
+def energetic():
+    return crease_layer.energetic_threshold(["mesh.cells=[32, 8]"], crease_layer.ENERGY_UP_SMALL,
+                                            crease_layer.ENERGY_DOWN_SMALL)
+
+
+def test_a_closed_crease_is_favourable_before_it_can_nucleate(energetic):
+    """Up past the snap and back down: the creased state's grand potential is below the smooth
+    one's at the same bath mu down to the energetic threshold, which lies well below the
+    snap (the nucleation onset); measured on this strip 2.128 against a snap at 2.69."""
+    r = energetic
+    assert r["message"] == "done"
+    assert r["snap"] is not None and r["snap"] > 2.6
+    favourable = [x for x in r["rows"] if 2.3 <= x["flat"] <= 2.65]
+    assert favourable and all(x["dPi"] < 0 and x["contact_pairs"] > 0 for x in favourable)
+    assert r["threshold"] is not None and 2.0 < r["threshold"] < 2.3 < r["snap"]
+
+
+def test_the_crease_reopens_on_unloading_and_leaves_the_smooth_state(energetic):
+    r = energetic
+    assert r["opens_below"] is not None and 2.0 <= r["opens_below"] < r["threshold"]
+    reopened = [x for x in r["rows"] if x["contact_pairs"] == 0]
+    assert reopened and all(x["depth_max"] == 0 for x in reopened)
+    # the unloaded surface is the smooth branch again: the same energy (no memory of the fold)
+    assert r["smooth_mismatch"] < 1e-9

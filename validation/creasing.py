@@ -8,15 +8,20 @@ numbers:
 * before the surface folds the layer is the analytic flat bonded layer
   (docs/model.md section 5, solved in ``studies/crease_layer.layer_mu``): the first
   load point's thickness ratio must be the one its mu was computed for;
-* the crease onset (first contact pressure on a segment) of an incompressible
-  neo-Hookean layer is h/H ~ 2.4 (Hong, Zhao & Suo 2009) and Biot's wrinkle 3.4: the
-  drained gel is compressible, so these bracket, not fix, the measured onset.
+* the crease threshold of an incompressible neo-Hookean layer is h/H ~ 2.4 (Hong, Zhao &
+  Suo 2009), an energetic one (a crease and the flat surface have the same energy), and
+  Biot's wrinkle 3.4: the drained gel is compressible, so these bracket, not fix, the
+  measured values.  Both are measured: the nucleation onset from a seed (first contact
+  pressure on a segment, on loading) and the energetic threshold
+  (``crease_layer.energetic_threshold``: the sign change of the creased state's grand
+  potential minus the smooth one's, on unloading).
 
 Rows: one per (mesh, amplitude) with the bracket of the onset (the last load point
 without contact and the first with), the crease depth at the end, and the run time.
 The onset is extrapolated linearly in the amplitude to a = 0 from the two smallest
-amplitudes.  Acceptance: the flat-layer check to 0.2 %, and every run creases with an
-onset inside 2.0 < h/H < 3.6.
+amplitudes.  Acceptance: the flat-layer check to 0.2 %, every run creases with an
+onset inside 2.0 < h/H < 3.6, and the energetic threshold exists below the snap with the
+reopened surface back on the smooth state (its energy to 1e-9).
 """
 
 from __future__ import annotations
@@ -34,6 +39,9 @@ ROOT = Path(__file__).resolve().parents[1]
 #: (cells, amplitude) of the full case; quick: the coarse test strip only
 FULL = [([64, 16], 0.004), ([64, 16], 0.002), ([64, 16], 0.001), ([32, 8], 0.002)]
 QUICK = [([32, 8], 0.002)]
+#: meshes of the energetic threshold (load past the snap and back; a = 0.002)
+ENERGY_FULL = [[32, 8], [64, 16]]
+ENERGY_QUICK = [[32, 8]]
 #: load points: thickness ratios of the flat layer, every 0.005 near the onset
 RATIOS = [1.5, 2.0, 2.3, 2.4, 2.5] + [round(2.55 + 0.005 * k, 3) for k in range(44)] + [2.8, 2.9, 3.0]
 
@@ -75,7 +83,8 @@ def run(out: Path, quick: bool = False) -> Report:
         rows.append(row)
         ok = ok and flat_err < 2e-3 and on is not None and 2.0 < on["h_over_H_flat"] < 3.6
     ext = ""
-    same = sorted([r for r in rows if r["cells"] == "64x16" and r["onset_at"] == r["onset_at"]],
+    same = sorted([r for r in rows if r["cells"] == "64x16" and r["onset_at"] == r["onset_at"]
+                   and not r["series"].endswith("energetic")],
                   key=lambda r: r["amplitude"])[:2]
     if len(same) == 2:
         amps = [r["amplitude"] for r in same]
@@ -83,6 +92,19 @@ def run(out: Path, quick: bool = False) -> Report:
         ext = (f" Onset extrapolated to a = 0 from a = {amps[0]:g}, {amps[1]:g} (bracket midpoints): "
                f"{extrapolate(amps, mids, 2 / 3):.3f} (Koiter's a^(2/3) law of a subcritical pitchfork), "
                f"{extrapolate(amps, mids, 1.0):.3f} (linear).")
+    nucleation, energetic = list(rows), []
+    for cells in ENERGY_QUICK if quick else ENERGY_FULL:
+        path = (cl.ENERGY_UP_SMALL, cl.ENERGY_DOWN_SMALL) if quick else (None, None)
+        e = cl.energetic_threshold([f"mesh.cells={cells}"], *path)
+        th = e["threshold"]
+        rows.append({"series": f"{cells[0]}x{cells[1]} Q2 energetic", "cells": f"{cells[0]}x{cells[1]}",
+                     "amplitude": 0.002, "dofs": None, "flat_check_error": None,
+                     "onset_below": e["opens_below"], "onset_at": th if th is not None else float("nan"),
+                     "onset_volume_ratio": None, "onset_depth": None, "end_ratio": None, "end_depth": None,
+                     "end_creases": None, "status": e["message"], "wall_time_s": e["wall_time_s"]})
+        energetic.append((cells, e))
+        # the creased state is favourable below the snap, and the reopened surface is the smooth state again
+        ok = ok and th is not None and e["snap"] is not None and th < e["snap"] and e["smooth_mismatch"] < 1e-9
     from splitgel.equilibrium.wrinkling import drained_threshold
     from splitgel.material.params import Gel
 
@@ -90,7 +112,14 @@ def run(out: Path, quick: bool = False) -> Report:
     summary = ("Crease onset (first contact pressure on a segment), as the flat layer's thickness ratio at the "
                "load point's mu: " +
                "; ".join(f"{r['cells']} a = {r['amplitude']:g}: between {r['onset_below']:.3f} and "
-                         f"{r['onset_at']:.3f} ({r['wall_time_s']:.0f} s, {r['dofs']} dofs)" for r in rows) + "." +
+                         f"{r['onset_at']:.3f} ({r['wall_time_s']:.0f} s, {r['dofs']} dofs)"
+                         for r in nucleation) + "." +
                ext + f" Drained wrinkling threshold (splitgel.equilibrium.wrinkling.drained_threshold): {wr:.4f}. "
-               "Hong, Zhao & Suo 2009 (incompressible): crease 2.4, wrinkle 3.4.")
+               "Energetic crease threshold (a closed crease and the smooth surface have the same grand potential "
+               "at the same bath mu, from the unloading path; rows 'energetic', onset_at; onset_below = the last "
+               "unloading ratio still in contact): " +
+               "; ".join(f"{c[0]}x{c[1]}: {e['threshold'] if e['threshold'] is not None else float('nan'):.3f} "
+                         f"(snap at {e['snap']}, reopens below {e['opens_below']}, {e['wall_time_s']:.0f} s)"
+                         for c, e in energetic) + ". "
+               "Hong, Zhao & Suo 2009 (incompressible): crease 2.4 (energetic), wrinkle 3.4.")
     return Report(NAME, rows, summary, bool(ok))
