@@ -170,7 +170,9 @@ def energetic_threshold(overrides=(), up=None, down=None):
     dict
         ``rows`` (one per unloading point: ``flat``, ``dPi``, ``depth_max``,
         ``contact_pairs``), ``threshold`` (the first sign change of dPi going down,
-        linear between the two points; None if it stays negative), ``opens_below`` (the
+        linear between the two points, or, where the crease shrinks away while dPi is
+        still negative, the midpoint of the last ratio in contact and the first without;
+        None if neither happens) and its ``bracket`` (lo, hi), ``opens_below`` (the
         last unloading ratio still in contact), ``smooth_mismatch`` (largest relative
         energy difference where the unloaded surface reopened: zero if the crease leaves
         nothing behind), ``snap`` (the first loading ratio in contact), ``message``,
@@ -197,12 +199,18 @@ def energetic_threshold(overrides=(), up=None, down=None):
             opens = r["flat"]
         else:
             mismatch = max(mismatch, abs(d / ref[r["flat"]]))
+    bracket = None
     for a, b in zip(rows, rows[1:]):
         if a["dPi"] < 0 <= b["dPi"] and b["contact_pairs"] > 0:
             threshold = a["flat"] + (b["flat"] - a["flat"]) * a["dPi"] / (a["dPi"] - b["dPi"])
+            bracket = (b["flat"], a["flat"])
             break
-    return {"rows": rows, "threshold": threshold, "opens_below": opens, "smooth_mismatch": mismatch, "snap": snap,
-            "message": message, "wall_time_s": time.perf_counter() - t0}
+        if a["dPi"] < 0 and a["contact_pairs"] > 0 and b["contact_pairs"] == 0:
+            # the crease shrank away while still favourable: the threshold is where it vanished
+            threshold, bracket = 0.5 * (a["flat"] + b["flat"]), (b["flat"], a["flat"])
+            break
+    return {"rows": rows, "threshold": threshold, "bracket": bracket, "opens_below": opens,
+            "smooth_mismatch": mismatch, "snap": snap, "message": message, "wall_time_s": time.perf_counter() - t0}
 
 
 def write_csv(rows, path):

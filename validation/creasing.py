@@ -39,9 +39,9 @@ ROOT = Path(__file__).resolve().parents[1]
 #: (cells, amplitude) of the full case; quick: the coarse test strip only
 FULL = [([64, 16], 0.004), ([64, 16], 0.002), ([64, 16], 0.001), ([32, 8], 0.002)]
 QUICK = [([32, 8], 0.002)]
-#: meshes of the energetic threshold (load past the snap and back; a = 0.002)
-ENERGY_FULL = [[32, 8], [64, 16]]
-ENERGY_QUICK = [[32, 8]]
+#: (cells, amplitude) of the energetic threshold (load past the snap and back)
+ENERGY_FULL = [([32, 8], 0.004), ([32, 8], 0.002), ([32, 8], 0.001), ([64, 16], 0.002)]
+ENERGY_QUICK = [([32, 8], 0.002)]
 #: load points: thickness ratios of the flat layer, every 0.005 near the onset
 RATIOS = [1.5, 2.0, 2.3, 2.4, 2.5] + [round(2.55 + 0.005 * k, 3) for k in range(44)] + [2.8, 2.9, 3.0]
 
@@ -51,6 +51,10 @@ def _study():
     import crease_layer
 
     return crease_layer
+
+
+def _num(x):
+    return float("nan") if x is None else x
 
 
 def extrapolate(amplitudes, onsets, power):
@@ -93,16 +97,17 @@ def run(out: Path, quick: bool = False) -> Report:
                f"{extrapolate(amps, mids, 2 / 3):.3f} (Koiter's a^(2/3) law of a subcritical pitchfork), "
                f"{extrapolate(amps, mids, 1.0):.3f} (linear).")
     nucleation, energetic = list(rows), []
-    for cells in ENERGY_QUICK if quick else ENERGY_FULL:
+    for cells, a in ENERGY_QUICK if quick else ENERGY_FULL:
         path = (cl.ENERGY_UP_SMALL, cl.ENERGY_DOWN_SMALL) if quick else (None, None)
-        e = cl.energetic_threshold([f"mesh.cells={cells}"], *path)
+        e = cl.energetic_threshold([f"mesh.cells={cells}", f"imperfection.amplitude={a}"], *path)
         th = e["threshold"]
         rows.append({"series": f"{cells[0]}x{cells[1]} Q2 energetic", "cells": f"{cells[0]}x{cells[1]}",
-                     "amplitude": 0.002, "dofs": None, "flat_check_error": None,
-                     "onset_below": e["opens_below"], "onset_at": th if th is not None else float("nan"),
+                     "amplitude": a, "dofs": None, "flat_check_error": None,
+                     "onset_below": e["bracket"][0] if e["bracket"] else float("nan"),
+                     "onset_at": th if th is not None else float("nan"),
                      "onset_volume_ratio": None, "onset_depth": None, "end_ratio": None, "end_depth": None,
                      "end_creases": None, "status": e["message"], "wall_time_s": e["wall_time_s"]})
-        energetic.append((cells, e))
+        energetic.append(((cells, a), e))
         # the creased state is favourable below the snap, and the reopened surface is the smooth state again
         ok = ok and th is not None and e["snap"] is not None and th < e["snap"] and e["smooth_mismatch"] < 1e-9
     from splitgel.equilibrium.wrinkling import drained_threshold
@@ -116,10 +121,10 @@ def run(out: Path, quick: bool = False) -> Report:
                          for r in nucleation) + "." +
                ext + f" Drained wrinkling threshold (splitgel.equilibrium.wrinkling.drained_threshold): {wr:.4f}. "
                "Energetic crease threshold (a closed crease and the smooth surface have the same grand potential "
-               "at the same bath mu, from the unloading path; rows 'energetic', onset_at; onset_below = the last "
-               "unloading ratio still in contact): " +
-               "; ".join(f"{c[0]}x{c[1]}: {e['threshold'] if e['threshold'] is not None else float('nan'):.3f} "
-                         f"(snap at {e['snap']}, reopens below {e['opens_below']}, {e['wall_time_s']:.0f} s)"
-                         for c, e in energetic) + ". "
+               "at the same bath mu, from the unloading path; rows 'energetic': onset_at, with onset_below the "
+               "lower end of its bracket): " +
+               "; ".join(f"{c[0]}x{c[1]} a = {a:g}: {_num(e['threshold']):.3f}"
+                         f" (snap at {e['snap']}, reopens below {e['opens_below']}, {e['wall_time_s']:.0f} s)"
+                         for (c, a), e in energetic) + ". "
                "Hong, Zhao & Suo 2009 (incompressible): crease 2.4 (energetic), wrinkle 3.4.")
     return Report(NAME, rows, summary, bool(ok))
