@@ -137,7 +137,7 @@ def test_a_probe_where_the_map_is_inverted_has_an_empty_stretch():
     u[2 * top_right] = -2.5  # the top-right vertex pulled past the opposite corner
     u[2 * top_right + 1] = -2.5
     vals = probes.values(u, 0.0, 300.0, with_mu=False, with_T=False)
-    assert vals["tip"]["J"] <= 0 and vals["tip"]["stretch"] is None
+    assert vals["tip"]["J"] <= 0 and vals["tip"]["stretch"] is None and vals["tip"]["mises"] is None
     assert vals["base"]["stretch"] is not None and vals["base"]["J"] > 0
     json.dumps(json_clean(vals))  # the summary can be written
 

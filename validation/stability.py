@@ -153,6 +153,11 @@ def analytic_stretch(scene: dict, T: float | None = None):
     return [s.stretch for s in states]
 
 
+#: probe quantities of the element map at a point, left empty by design where the point's J <= 1
+#: (a vertex of an element folding at an instability, where they are not defined; a warning says so)
+UNDEFINED_AT_A_FOLD = (".stretch", ".mises")
+
+
 def nonfinite_in_outputs(out: Path) -> list[str]:
     """Where a NaN/inf (or a null standing for one) reached the run directory."""
     bad = []
@@ -161,6 +166,8 @@ def nonfinite_in_outputs(out: Path) -> list[str]:
         with open(hist) as fh:
             for i, row in enumerate(csv.DictReader(fh)):
                 for k, v in row.items():
+                    if v == "" and k.endswith(UNDEFINED_AT_A_FOLD):
+                        continue
                     try:
                         x = float(v)
                     except (TypeError, ValueError):
@@ -181,6 +188,8 @@ def nonfinite_in_outputs(out: Path) -> list[str]:
             elif isinstance(obj, list):
                 for i, v in enumerate(obj):
                     walk(v, f"{path}[{i}]")
+            elif obj is None and path.startswith("probes.") and path.endswith(UNDEFINED_AT_A_FOLD):
+                return
             elif obj is None or (isinstance(obj, float) and not math.isfinite(obj)):
                 bad.append(f"summary.json {path}={obj}")
 

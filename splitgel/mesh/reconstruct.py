@@ -23,12 +23,15 @@ facet is a smooth extremum of the field along its normal, whose value at the fac
 beyond the cell's mean; a range limiter flattens it (Barth-Jespersen zeroes the whole
 gradient of the cell at a symmetry corner, the centre of a symmetric body), which made the
 stretch at the cube's centre reach half its change 1.3-3.4 % early on the shipped 8^3 mesh.
-The range of the normal part is widened by what a parabola symmetric about the facet,
-through the cell and the cell across from it, puts beyond the cell: a quarter of their
-difference per closed facet (the parabola's value at the facet is a sixth beyond, its
-linear reconstruction's at the nearest Gauss point about a fifth).  A cell with no cell
-across (a one-cell-thick region between a closed facet and the bath) gets no widening:
-there the field is a front, not an extremum.  Where the field obeys a maximum principle
+The range of the normal part is widened where the cells along the normal look like
+such an extremum: with ``a`` the difference to the cell across from the closed facet and
+``b`` the next one (from that cell to the one beyond), a parabola symmetric about the
+facet has ``b = 2 a``, and its value at the facet lies ``a / 6`` beyond the cell (its
+linear reconstruction's at the nearest Gauss point about ``a / 5``).  The widening is
+``min(|a|, |b - a|) / 4`` where ``a`` and ``b - a`` have the same sign (the profile bends
+away from the facet as a symmetric extremum's does), else nothing.  A front reaching the
+facet (the cell beside it lagging, ``b`` smaller than ``a``) or still beyond it (``a``
+about zero) is limited as before, and so is a region two cells thick or less.  Where the field obeys a maximum principle
 (temperature) the caller also passes its physical range (``bounds``): a cooling gel's
 centre never rises above its initial temperature.  The chemical potential gets no such
 bound: the exact solution leaves its initial range (the Mandel-Cryer dip).
@@ -91,10 +94,11 @@ def gradient_operator(mesh, xc, fixed, other=None) -> LeastSquaresFit:
     normal : ndarray (ncells, dim, dim)
         The orthogonal projector onto the span of each cell's closed facets' mirror
         directions (zero for a cell with no closed facet).
-    across : ndarray (nfacets per cell, ncells) of int
+    across : ndarray (2, nfacets per cell, ncells) of int
         For each closed facet of a cell, the neighbour across the cell's opposite facet
-        (the one facing most nearly away); -1 where there is none (a boundary there, or a
-        facet that is not closed).
+        (the one facing most nearly away), and the cell beyond that one in the same
+        direction; -1 where there is none (a boundary there, or a facet that is not
+        closed).
     """
     dim, ncells = xc.shape
     xf = mesh.p[:, mesh.facets].mean(axis=1)
@@ -116,7 +120,13 @@ def gradient_operator(mesh, xc, fixed, other=None) -> LeastSquaresFit:
     normal = np.einsum("cik,cjk->cij", V, V)
     facing = np.einsum("ifc,igc->fgc", unit, d * np.sqrt(w)[None])  # closed facet f . facet g
     opposite = np.argmin(facing, axis=1)  # (nf, ncells)
-    across = np.where(closed, np.take_along_axis(other, opposite, axis=0), -1)
+    first = np.where(closed, np.take_along_axis(other, opposite, axis=0), -1)
+    # the cell beyond: across the facet of `first` that faces most nearly along c -> first
+    n = np.maximum(first, 0)
+    step = xc[:, n] - xc[:, None, :]  # (dim, nf, ncells)
+    facing_on = np.einsum("igfc,ifc->gfc", d[:, :, n], step)  # d of cell `first`, facet g
+    beyond = np.take_along_axis(other[:, n], np.argmax(facing_on, axis=0)[None], axis=0)[0]
+    across = np.stack([first, np.where(first >= 0, beyond, -1)])
     G, gb = [], np.zeros((dim, ncells))
     for i in range(dim):
         rows, cols, vals = [], [], []
@@ -155,9 +165,15 @@ def _limit(v, delta, lo, hi):
 
 
 def _parabola_allowance(across, v):
-    """Per cell: a quarter of the difference to the cell across from each closed facet, summed."""
-    diff = np.where(across >= 0, np.abs(v[np.maximum(across, 0)] - v[None, :]), 0.0)
-    return 0.25 * diff.sum(axis=0)
+    """Per cell, summed over its closed facets: ``min(|a|, |b - a|) / 4`` where the differences
+    ``a`` (to the cell across) and ``b - a`` (``b`` from it to the one beyond) share a sign."""
+    first, beyond = across
+    ok = (first >= 0) & (beyond >= 0)
+    vf = v[np.maximum(first, 0)]
+    a = vf - v[None, :]
+    bend = (v[np.maximum(beyond, 0)] - vf) - a
+    wide = np.where(ok & (a * bend > 0), np.minimum(np.abs(a), np.abs(bend)), 0.0)
+    return 0.25 * wide.sum(axis=0)
 
 
 def _limited(v, along, normal, lo, hi, wide, bounds):

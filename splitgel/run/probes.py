@@ -91,7 +91,13 @@ class Probes:
             if disp is not None:
                 for c, name in enumerate(self.u_names):
                     row[name] = float(disp[i, c])
-                row["mises"] = float(mises[i])
+                # the stress is not defined where the point's J <= 1 (an extrapolated vertex of an
+                # element folding at an instability): left empty there, as the stretch is
+                row["mises"] = float(mises[i]) if J[i] > 1.0 and np.isfinite(mises[i]) else None
+                if row["mises"] is None and (n, "mises") not in self._warned:
+                    self._warned.add((n, "mises"))
+                    log.warning("probe %s: J = %.3g at the point, where the stress is not defined; its mises "
+                                "is left empty where this holds", n, float(J[i]))
         return out
 
     @staticmethod
