@@ -327,3 +327,28 @@ def test_counters_add_up(name):
     b = mm.solve(0.0, 299.5, u0=a.u)
     assert mm.counters["linear_solves"] == a.linear_solves + b.linear_solves
     assert mm.counters["factorizations"] == a.factorizations + b.factorizations < mm.counters["linear_solves"]
+
+
+@pytest.mark.skipif("pardiso" not in available_solvers(), reason="pypardiso not installed")
+def test_drained_pardiso_keeps_its_factorisation_across_a_method2_run(tmp_path):
+    """Method 2 solves the drained mechanics at every step: with solver.linear = "pardiso" the
+    factorisation is kept (modified Newton) as with SuperLU.  Before, every iteration refactorised
+    (4^3 cube: 799 factorisations for 799 solves, 44 s against 11 s); the answer is the same."""
+    import json
+    from pathlib import Path
+
+    from splitgel.cli import main
+
+    scene = Path(__file__).resolve().parents[1] / "studies" / "cube_method2.toml"
+    sets = ["mesh.cells=[2, 2, 2]", "output.figures=false", "output.xdmf=false", "time.end=0.01"]
+    totals = {}
+    for solver in ("superlu", "pardiso"):
+        args = ["run", str(scene), "--out", str(tmp_path / solver), "--quiet"]
+        for s in sets + [f'solver.linear="{solver}"']:
+            args += ["--set", s]
+        assert main(args) == 0
+        totals[solver] = json.loads((tmp_path / solver / "summary.json").read_text())
+    t = totals["pardiso"]["totals"]
+    assert t["factorizations"] < 0.2 * t["linear_solves"]
+    a, b = (totals[k]["final"]["volume_ratio"] for k in ("superlu", "pardiso"))
+    assert a == pytest.approx(b, rel=1e-8)

@@ -27,7 +27,7 @@ from .assembly import Scatter
 from .bcs import dirichlet
 from .kinematics import KINDS, StructuredTangent, deformation_gradient, operator, pairs
 from .newton import FactorCache, NewtonResult, newton
-from .solvers import STAT_KEYS, SymmetricLU, choose, get_solver
+from .solvers import STAT_KEYS, SymmetricLU, choose, get_solver, kept_factorizer
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +40,12 @@ _ELEMENTS = {
 # Gauss rules: Q1 -> 2 points per direction, Q2 -> 3 (the default 2 x degree
 # is much slower for Q2 and buys nothing visible here, see STACK.md).
 _INTORDER = {("quad", 1): 2, ("quad", 2): 4, ("simplex", 1): 2, ("simplex", 2): 4}
+
+
+#: the contraction at which modified Newton refreshes a kept PARDISO factorisation of the
+#: drained tangent (SuperLU's: 0.1, :class:`~splitgel.mechanics.newton.FactorCache`); the coupled
+#: step's value, whose reasoning (a factorisation costs about 30 back-substitutions) holds here too
+DRAINED_KEPT_RATE_PARDISO = 0.3
 
 
 class GelMechanics:
@@ -394,15 +400,23 @@ class GelMechanics:
             forget()
 
     def reuse_factorization(self, on=True) -> bool:
-        """Switch modified Newton on (kept SuperLU factorisation; ``"superlu"`` only).
+        """Switch modified Newton on (a kept SuperLU or PARDISO factorisation; the direct
+        solvers ``"superlu"`` and ``"pardiso"`` only).
 
         Returns whether it is on.  Full Newton (off) is the default for single solves;
         transient runs build the mechanics with it on, where consecutive solves differ little.  The
         factorisation is kept until a step contracts poorly or :meth:`forget_factorizations`.
+        With PARDISO a factorisation costs about 30 back-substitutions (SuperLU's about 135),
+        so it is refreshed sooner (:data:`DRAINED_KEPT_RATE_PARDISO`).
         """
-        if on and self.solver_name == "superlu":
+        if on and self.solver_name in ("superlu", "pardiso"):
             if self._factors is None:
-                self._factors = FactorCache(SymmetricLU)
+                if self.solver_name == "pardiso":
+                    factorize = kept_factorizer("pardiso")
+                    rate = DRAINED_KEPT_RATE_PARDISO if factorize.backend == "pardiso" else 0.1
+                    self._factors = FactorCache(factorize, rate=rate)
+                else:
+                    self._factors = FactorCache(SymmetricLU)
         else:
             self._factors = None
         return self._factors is not None
