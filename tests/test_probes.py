@@ -44,10 +44,10 @@ def test_point_on_a_bath_facet_takes_the_bath_value_and_bounded_values_stay_in_r
     got = rec.values(v, 0.5, bounds=(v.min(), 0.5))
     assert got[0] == 0.5
     assert np.all(got[1:] >= v.min() - 1e-14) and np.all(got[1:] <= 0.5 + 1e-14)
-    # unbounded (mu), the variation toward the closed corner (0, 0, 0) is not held to the range
+    # unbounded (mu) too: a point value is held to the local range, also toward a closed corner
     free = rec.values(v, 0.5)
-    assert free[0] == 0.5 and free[3] == pytest.approx(got[3], abs=1e-14)  # an interior cell: as before
-    assert not (v.min() - 1e-14 <= free[1] <= 0.5 + 1e-14)
+    assert free[0] == 0.5 and free[3] == pytest.approx(got[3], abs=1e-14)
+    assert np.all(free[1:] >= v.min() - 1e-14) and np.all(free[1:] <= 0.5 + 1e-14)
     # a symmetry corner of a field falling outward, as a temperature: not above its bounds
     v2 = -np.sum(_centroids(mesh) ** 2, axis=0)
     corner = PointReconstruction(mesh, np.zeros((1, 3))).values(v2, bounds=(v2.min(), v2.max()))[0]
@@ -59,7 +59,7 @@ def test_a_symmetric_extremum_at_a_closed_corner_is_not_flattened(n):
     """v = -|x|^2 on [0, 1]^3 with closed (symmetry) faces at 0: the corner cell is the field's
     maximum.  A range limiter flattens it (error 1.36 h^2 at its far quadrature point); the
     reconstruction keeps its exact centre gradient, so the error is the curvature's,
-    0.25 h^2, and the corner's point value approaches the true 0 from the cell mean -h^2."""
+    0.25 h^2.  A probe at the corner (a vertex) keeps the cell mean (no extrapolation there)."""
     mech = GelMechanics(box([1.0, 1.0, 1.0], n), GEL, F0=2.0, order=2)
     xq = np.asarray(mech.sbasis.global_coordinates())
     dx = mech.sbasis.dx
@@ -73,7 +73,7 @@ def test_a_symmetric_extremum_at_a_closed_corner_is_not_flattened(n):
     assert np.max(np.abs(q[c] - exact[c])) < 0.3 * h ** 2
     assert (q[c] * dx[c]).sum() / dx[c].sum() == pytest.approx(v[c], abs=1e-14)
     corner = PointReconstruction(mech.mesh, np.zeros((1, 3)), bath).values(v, -3.0)[0]
-    assert v[c] < corner <= 0.6 * h ** 2
+    assert corner == pytest.approx(v[c], abs=1e-14)
     # bounded to the cell values' range (a temperature), the corner cell keeps its mean
     qb = rec.values(v, -3.0, bounds=(-3.0, v.max()))
     assert qb[c].max() <= v.max() + 1e-14
@@ -142,16 +142,22 @@ def test_a_probe_where_the_map_is_inverted_has_an_empty_stretch():
     json.dumps(json_clean(vals))  # the summary can be written
 
 
-def test_heat_probe_at_the_symmetry_corner_lies_between_its_cell_and_the_initial_temperature():
-    """Cooling from 303 K: the centre of the cube (corner D of the eighth) is the hottest point,
-    hotter than the mean of its cell and never above 303 K (the probe keeps to [bath, initial])."""
+def test_heat_probe_at_the_symmetry_corner_keeps_to_its_cell_and_the_initial_temperature():
+    """Cooling from 303 K: the centre of the cube (corner D of the eighth) reads its cell's value,
+    the hottest, never above 303 K (a vertex is not extrapolated to).  The probes pass the
+    temperature's range as (lo, hi); a swapped pair is refused."""
     import splitgel
+    from splitgel.run.transient import TransientRun
 
+    scene = splitgel.load_scene(ROOT / "studies" / "cube_heat_only.toml", {"mesh.cells": [4, 4, 4],
+                                                                          "time.end": 0.02})
     rows = []
-    for _t, s in splitgel.simulate(ROOT / "studies" / "cube_heat_only.toml",
-                                  overrides={"mesh.cells": [4, 4, 4], "time.end": 0.02}):
-        rows.append((s.T[0], s.probes["D"]["T"]))
-    cell, point = np.array(rows[1:]).T
-    cooled = cell < 303.0 - 1e-3
-    assert cooled.sum() > 5
-    assert np.all(point[cooled] > cell[cooled]) and np.all(point <= 303.0)
+    for _t, s in splitgel.simulate(scene):
+        rows.append((s.T[0], s.T.max(), s.probes["D"]["T"]))
+    cell, hottest, point = np.array(rows[1:]).T
+    assert np.any(cell < 303.0 - 1e-3)
+    assert np.allclose(point, cell, rtol=0, atol=1e-12) and np.allclose(cell, hottest, rtol=0, atol=1e-12)
+    tr = TransientRun(scene.setup)
+    assert tr.probes.T_range == (283.0, 303.0)
+    with pytest.raises(ValueError, match="lo <= hi"):
+        tr.probes.cells_at.values(np.full(tr.ncells, 290.0) - np.arange(tr.ncells) * 1e-3, 283.0, (303.0, 283.0))

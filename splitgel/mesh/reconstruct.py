@@ -38,7 +38,8 @@ bound: the exact solution leaves its initial range (the Mandel-Cryer dip).
 
 Two uses: point values at probes (:class:`PointReconstruction`, where a point on a
 bath facet gets the bath value itself and a point on an element boundary the mean over
-the cells holding it), and values at the mechanics' quadrature points
+the cells holding it; no widening toward closed facets, since a probe there may be a
+vertex, to which the linear reconstruction extrapolates too far), and values at the mechanics' quadrature points
 (:class:`QuadratureReconstruction`, which keeps each cell's quadrature mean equal to
 its cell value), so that a gel element beside the bath sees the bath's chemical
 potential at its face rather than its own lagging mean.
@@ -284,6 +285,10 @@ def _distance2_colouring(other):
 class PointReconstruction:
     """``values(v, v_b)``: the reconstruction of cell values ``v`` at fixed points.
 
+    Unlike :class:`QuadratureReconstruction` it holds the variation toward closed facets to
+    the local range too (no widening): a point there may be a vertex, to which a linear
+    reconstruction extrapolates too far.
+
     Parameters
     ----------
     mesh : skfem.Mesh
@@ -319,7 +324,11 @@ class PointReconstruction:
         v = np.asarray(v, float)
         g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])
         lo, hi = _neighbour_range(self.other, v, float(v_b), self.touches)
-        wide = _parabola_allowance(self.across, v)
+        # no widening toward closed facets here: a probe at a symmetry corner is a vertex, 0.87 h
+        # from the centroid in 3-D, and the linear extrapolation there overshoots a smooth
+        # extremum by more than flattening it errs (the heat-only cube's centre on 8^3 at tbar
+        # 0.005: +0.17 K against -0.06 K from the limit of 8^3 and 16^3)
+        wide = np.zeros(len(v))
         out = np.empty(len(self.holders))
         for i, h in enumerate(self.holders):
             if h is None:
