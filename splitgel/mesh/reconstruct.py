@@ -22,24 +22,26 @@ held to a wider range.  The field has zero normal slope there, so a cell on a cl
 facet is a smooth extremum of the field along its normal, whose value at the facet lies
 beyond the cell's mean; a range limiter flattens it (Barth-Jespersen zeroes the whole
 gradient of the cell at a symmetry corner, the centre of a symmetric body), which made the
-stretch at the cube's centre reach half its change 1.3-3.4 % early on the shipped 8^3 mesh.
-The range of the normal part is widened where the cells along the normal look like
-such an extremum: with ``a`` the difference to the cell across from the closed facet and
-``b`` the next one (from that cell to the one beyond), a parabola symmetric about the
-facet has ``b = 2 a``, and its value at the facet lies ``a / 6`` beyond the cell (its
-linear reconstruction's at the nearest Gauss point about ``a / 5``).  The widening is
-``min(|a|, |b - a|) / 4`` where ``a`` and ``b - a`` have the same sign (the profile bends
-away from the facet as a symmetric extremum's does), else nothing.  A front reaching the
-facet (the cell beside it lagging, ``b`` smaller than ``a``) or still beyond it (``a``
-about zero) is limited as before, and so is a region two cells thick or less.  Where the field obeys a maximum principle
-(temperature) the caller also passes its physical range (``bounds``): a cooling gel's
-centre never rises above its initial temperature.  The chemical potential gets no such
-bound: the exact solution leaves its initial range (the Mandel-Cryer dip).
+stretch at the method-1 cube's centre reach half its change 1.2 % early on the shipped
+8^3 mesh and converge at order 1.7.  The range of the normal part is widened where the
+cells along the normal look like such an extremum: with ``a`` the difference to the cell
+across from the closed facet and ``b`` the next one (from that cell to the one beyond), a
+parabola symmetric about the facet has ``b = 2 a``, and its value at the facet lies
+``a / 6`` beyond the cell (its linear reconstruction's at the nearest Gauss point about
+``a / 5``).  The widening is ``min(|a|, |b - a|) / 4`` where ``a`` and ``b - a`` have the
+same sign (the profile bends away from the facet as a symmetric extremum's does), else
+nothing.  A front reaching the facet (the cell beside it lagging, ``b`` smaller than
+``a``) or still beyond it (``a`` about zero) is limited as before, and so is a region two
+cells thick or less.  Where the field obeys a maximum principle (temperature) the caller
+also passes its physical range (``bounds``): a cooling gel's centre never rises above its
+initial temperature.  The chemical potential gets no such bound: the exact solution
+leaves its initial range (the Mandel-Cryer dip).
 
 Two uses: point values at probes (:class:`PointReconstruction`, where a point on a
 bath facet gets the bath value itself and a point on an element boundary the mean over
 the cells holding it; no widening toward closed facets, since a probe there may be a
-vertex, to which the linear reconstruction extrapolates too far), and values at the mechanics' quadrature points
+vertex, to which the linear reconstruction extrapolates too far), and values at the
+mechanics' quadrature points
 (:class:`QuadratureReconstruction`, which keeps each cell's quadrature mean equal to
 its cell value), so that a gel element beside the bath sees the bath's chemical
 potential at its face rather than its own lagging mean.
@@ -222,7 +224,8 @@ class QuadratureReconstruction:
         """The field at the quadrature points, shape (ncells, nqp).
 
         ``bounds = (lo, hi)``: the field's physical range (a temperature's), to which the
-        variation toward closed facets is limited; None (mu): not limited.
+        variation toward closed facets is also limited; None (mu): only the widened local
+        range.
         """
         v = np.asarray(v, float)
         g = np.array([G @ v + gb * float(v_b) for G, gb in zip(self.G, self.gb)])

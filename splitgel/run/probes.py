@@ -38,7 +38,7 @@ class Probes:
     J0 : float
         ``det F0`` (for scenes without mechanics).
     T_range : (float, float), optional
-        The temperature's physical range, which its point values keep to.
+        The temperature's physical range ``(lo, hi)``, which its point values keep to.
     """
 
     def __init__(self, points: dict, mesh, mech, bath_faces=(), kind="3d", J0=1.0, T_range=None):
