@@ -30,9 +30,11 @@ the threshold is where dPi changes sign.  Below it the crease is metastable and,
 mesh, survives a little further down before it opens (its size pinned by the surface
 cells).
 
-Scene: studies/crease_layer.toml.  Run: ``python studies/crease_layer.py [--small] [--out DIR]``
+Scene: studies/crease_layer.toml.  Run: ``python studies/crease_layer.py [--small] [--energetic] [--out DIR]``
 writes the run folder (``splitgel run`` files) plus ``crease.csv`` (one row per load point:
-h/H, contact pairs, creases, depth, spacing) and ``figures/crease_layer.png``.
+h/H, contact pairs, creases, depth, spacing) and ``figures/crease_layer.png``; with
+``--energetic``, ``energy.csv`` (one row per unloading point: h/H, dPi, depth, contact
+pairs) and ``figures/crease_energy.png`` instead.
 """
 
 from __future__ import annotations
@@ -245,13 +247,53 @@ def figure(result, path):
     plt.close(fig)
 
 
+def energy_figure(result, path):
+    """dPi and the crease depth against the flat ratio along the unloading path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = result["rows"]
+    r = np.array([x["flat"] for x in rows])
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+    ax[0].plot(r, [x["dPi"] for x in rows], "o-", ms=3)
+    ax[0].axhline(0.0, color="0.6", lw=0.8)
+    if result["threshold"] is not None:
+        ax[0].axvline(result["threshold"], color="C3", ls="--", label=f"threshold {result['threshold']:.3f}")
+    if result["snap"] is not None:
+        ax[0].axvline(result["snap"], color="C2", ls=":", label=f"snap on loading {result['snap']:.2f}")
+    ax[0].axvline(2.4, color="0.6", ls=":", label="HZS 2009 (incompressible) 2.4")
+    ax[0].set_xlabel("flat-layer thickness ratio h/H (unloading)")
+    ax[0].set_ylabel("Pi_creased - Pi_smooth")
+    ax[0].legend(fontsize=7)
+    ax[1].plot(r, [x["depth_max"] for x in rows], "o-", ms=3)
+    ax[1].set_xlabel("flat-layer thickness ratio h/H (unloading)")
+    ax[1].set_ylabel("crease depth (mesh units)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/crease_layer")
     ap.add_argument("--small", action="store_true", help="the coarse test version")
+    ap.add_argument("--energetic", action="store_true",
+                    help="the energetic threshold instead (up past the snap and back): energy.csv and a figure")
     ap.add_argument("--set", action="append", default=[], help="scene overrides KEY=VALUE")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if args.energetic:
+        path = (ENERGY_UP_SMALL, ENERGY_DOWN_SMALL) if args.small else (None, None)
+        res = energetic_threshold((["mesh.cells=[32, 8]"] if args.small else []) + args.set, *path)
+        out = Path(args.out)
+        write_csv(res["rows"], out / "energy.csv")
+        energy_figure(res, out / "figures" / "crease_energy.png")
+        log.info("energetic threshold %s (bracket %s), snap on loading at %s, reopens below %s; %.1f s",
+                 res["threshold"], res["bracket"], res["snap"], res["opens_below"], res["wall_time_s"])
+        return
     res = crease_path((SMALL if args.small else []) + args.set, out=args.out)
     out = Path(args.out)
     write_csv(res["rows"], out / "crease.csv")
