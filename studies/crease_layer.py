@@ -223,15 +223,28 @@ def write_csv(rows, path):
         w.writerows(rows)
 
 
-def figure(result, path):
+def _two_panels():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt.subplots(1, 2, figsize=(9, 3.6))
+
+
+def _save(fig, path):
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure(result, path):
     rows = result["rows"]
     r = np.array([x["h_over_H"] for x in rows])
-    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, ax = _two_panels()
     ax[0].plot(r, [x["depth_max"] for x in rows], "o-", ms=3)
     ax[0].set_xlabel("thickness swelling ratio h/H")
     ax[0].set_ylabel("crease depth (mesh units)")
@@ -241,22 +254,14 @@ def figure(result, path):
     ax[1].semilogy(r, [max(x["max_pressure"], 1e-8) for x in rows], "o-", ms=3)
     ax[1].set_xlabel("thickness swelling ratio h/H")
     ax[1].set_ylabel("largest contact pressure (kT/nu)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def energy_figure(result, path):
     """dPi and the crease depth against the flat ratio along the unloading path."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     rows = result["rows"]
     r = np.array([x["flat"] for x in rows])
-    fig, ax = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, ax = _two_panels()
     ax[0].plot(r, [x["dPi"] for x in rows], "o-", ms=3)
     ax[0].axhline(0.0, color="0.6", lw=0.8)
     if result["threshold"] is not None:
@@ -270,10 +275,7 @@ def energy_figure(result, path):
     ax[1].plot(r, [x["depth_max"] for x in rows], "o-", ms=3)
     ax[1].set_xlabel("flat-layer thickness ratio h/H (unloading)")
     ax[1].set_ylabel("crease depth (mesh units)")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path)
 
 
 def main(argv=None):

@@ -307,7 +307,8 @@ class PointReconstruction:
         #: the cell across each facet, kept: the limiter needs it at every evaluation
         self.other = neighbours(mesh)
         xc = mesh.p[:, mesh.t].mean(axis=1)
-        self.G, self.gb, self.touches, self.normal, self.across = gradient_operator(mesh, xc, fixed, self.other)
+        # no `across`: point values get no widening toward closed facets (see values)
+        self.G, self.gb, self.touches, self.normal, _ = gradient_operator(mesh, xc, fixed, self.other)
         size = float(np.ptp(mesh.p, axis=1).max())
         #: per point: (cells holding it, their offsets x - x_c) or None on a bath facet
         self.holders: list = []
@@ -331,7 +332,6 @@ class PointReconstruction:
         # from the centroid in 3-D, and the linear extrapolation there overshoots a smooth
         # extremum by more than flattening it errs (the heat-only cube's centre on 8^3 at tbar
         # 0.005: +0.17 K against -0.06 K from the limit of 8^3 and 16^3)
-        wide = np.zeros(len(v))
         out = np.empty(len(self.holders))
         for i, h in enumerate(self.holders):
             if h is None:
@@ -340,7 +340,7 @@ class PointReconstruction:
             cells, off = h
             normal = np.einsum("ic,cij,jc->c", off, self.normal[cells], g[:, cells])
             along = np.einsum("ic,ic->c", off, g[:, cells]) - normal
-            vals = _limited(v[cells], along[:, None], normal[:, None], lo[cells], hi[cells], wide[cells], bounds)
+            vals = _limited(v[cells], along[:, None], normal[:, None], lo[cells], hi[cells], 0.0, bounds)
             out[i] = float(np.mean(vals))
         return out
 
