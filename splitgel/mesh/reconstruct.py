@@ -217,7 +217,7 @@ class QuadratureReconstruction:
         xc = np.einsum("icq,cq->ic", xq, dx) / dx.sum(axis=1)
         self.G, self.gb, self.touches, self.normal, self.across = gradient_operator(mesh, xc, fixed, self.other)
         self.offset = xq - xc[:, :, None]
-        #: the distance-2 colouring of the cells, made on the first :meth:`jacobian`
+        #: the colouring of the cells for :meth:`jacobian`, made on its first call
         self._colours = None
 
     def values(self, v, v_b=0.0, bounds=None) -> np.ndarray:
@@ -235,18 +235,32 @@ class QuadratureReconstruction:
         lo, hi = _neighbour_range(self.other, v, float(v_b), self.touches)
         return _limited(v, along, normal, lo, hi, _parabola_allowance(self.across, v), bounds)
 
+    def dependence(self) -> sp.csr_matrix:
+        """``(ncells, ncells)`` pattern: the cells each cell's values depend on (itself, its facet
+        neighbours for the fit and the range, and the two cells along each closed facet's normal
+        for the widening)."""
+        nf, nc = self.other.shape
+        cells = np.broadcast_to(np.arange(nc), self.other.shape)
+        links = [self.other, self.across[0], self.across[1]]
+        rows = np.concatenate([np.arange(nc)] + [cells[k >= 0] for k in links])
+        cols = np.concatenate([np.arange(nc)] + [k[k >= 0] for k in links])
+        A = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(nc, nc))
+        A.data[:] = 1.0
+        return A
+
     def jacobian(self, v, v_b=0.0):
         """``d values / d v``: sparse ((ncells nqp) x ncells), rows ``c nqp + q``.
 
-        A cell's values depend on its own value and its facet neighbours' (the gradient
-        fit and the limiter's range), so central differences over a distance-2 colouring
-        of the cells give every column in one pair of evaluations per colour.  The
-        limiter is not smooth where a field is uniform; elsewhere this is its exact
-        derivative to the differences' accuracy (about 1e-9 relative).
+        A cell's values depend on the few cells of :meth:`dependence`, so central
+        differences over a colouring in which no two cells of a colour are depended on by
+        one cell give every column in one pair of evaluations per colour.  The limiter is
+        not smooth where a field is uniform; elsewhere this is its exact derivative to the
+        differences' accuracy (about 1e-9 relative).
         """
         v = np.asarray(v, float)
         if self._colours is None:
-            self._colours, self._ring = _distance2_colouring(self.other)
+            dep = self.dependence().tocoo()
+            self._colours, self._ring = _colouring(dep.tocsr()), (dep.row, dep.col)
         rows, cols = self._ring
         nc, nq = v.size, self.offset.shape[2]
         h = 1e-7 * max(1.0, float(np.max(np.abs(v))), abs(float(v_b)))
@@ -268,21 +282,16 @@ def cell_to_points(ncells: int, npoints: int):
     return sp.csr_matrix((np.ones(n), (np.arange(n), np.repeat(np.arange(ncells), npoints))), shape=(n, ncells))
 
 
-def _distance2_colouring(other):
-    """Colours of the cells such that no two within two facet steps share one, and the
-    (row, column) pairs of the cells each cell's values depend on (itself and its neighbours)."""
-    nf, nc = other.shape
-    live = other >= 0
-    rows = np.concatenate([np.arange(nc), np.broadcast_to(np.arange(nc), other.shape)[live]])
-    cols = np.concatenate([np.arange(nc), other[live]])
-    A = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(nc, nc))
-    A2 = (A @ A).tocsr()
-    colours = np.full(nc, -1)
-    for c in range(nc):
-        taken = colours[A2.indices[A2.indptr[c]:A2.indptr[c + 1]]]
+def _colouring(dependence):
+    """Greedy colours of the cells such that no two cells of a colour are both in one row of
+    ``dependence`` (so one perturbation per colour separates their columns)."""
+    conflict = (dependence.T @ dependence).tocsr()
+    colours = np.full(conflict.shape[0], -1)
+    for c in range(conflict.shape[0]):
+        taken = colours[conflict.indices[conflict.indptr[c]:conflict.indptr[c + 1]]]
         free = np.setdiff1d(np.arange(taken.size + 1), taken[taken >= 0])
         colours[c] = free[0]
-    return colours, (rows, cols)
+    return colours
 
 
 class PointReconstruction:

@@ -7,7 +7,9 @@ own mean, which lags the bath value until the whole cell has equilibrated, so su
 stretches reach their final values about h^2/D late).  ``"linear"`` (the default) takes
 the limited least-squares reconstruction of :mod:`splitgel.mesh.reconstruct`, with the
 bath value on bath faces, and keeps each element's quadrature mean equal to its cell
-value, so the solvent balance and its capacity are unchanged.
+value, so the solvent balance and its capacity are unchanged.  ``"quadratic"`` adds a
+quadratic part where it stays inside the local range (:mod:`splitgel.mesh.quadratic`):
+the same means, about 1.7 times less error in the surface stretches of the cubes.
 
 :class:`FieldTransfer` wraps a mechanics object as the coupling's MechanicsPort; all
 else is passed through.
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..mesh.quadratic import QuadraticReconstruction
 from ..mesh.reconstruct import QuadratureReconstruction, cell_to_points
 
 
@@ -33,15 +36,18 @@ class FieldTransfer:
         The temperature's physical range ``(lo, hi)`` (between its initial and bath
         values), which its reconstruction keeps to (maximum principle); None: only the
         neighbour ranges.
+    order : {"linear", "quadratic"}
+        The reconstruction (``solver.field_transfer``).
     """
 
-    def __init__(self, mech, bath_faces, mu_bath, T_bath, T_range=None):
+    def __init__(self, mech, bath_faces, mu_bath, T_bath, T_range=None, order="linear"):
         self.mech = mech
         mesh = mech.mesh
         facets = [np.asarray(mesh.boundaries[b]) for b in bath_faces if b in (mesh.boundaries or {})]
         fixed = np.concatenate(facets) if facets else np.zeros(0, dtype=np.int64)
         xq = np.asarray(mech.sbasis.global_coordinates())  # (dim, nel, nqp)
-        self.recon = QuadratureReconstruction(mesh, xq, mech.sbasis.dx, fixed)
+        kind = {"linear": QuadratureReconstruction, "quadratic": QuadraticReconstruction}[order]
+        self.recon = kind(mesh, xq, mech.sbasis.dx, fixed)
         self.mu_bath, self.T_bath = float(mu_bath), float(T_bath)
         self.T_range = T_range
         #: the bath acts from t = 0+ on: the t = 0 state is the mesh state, solved with

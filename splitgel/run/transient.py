@@ -204,8 +204,8 @@ class TransientRun:
         self.probes = Probes(self.points, mesh, self.mech if self.has_mech else None, faces, setup.scene.kind, J0,
                              T_range)
         self.mu_bath, self.T_bath = float(mu_bath), float(T1)
-        if self.has_mech and sv.field_transfer == "linear":
-            self.mech = FieldTransfer(self.mech, faces, mu_bath, T1, T_range)
+        if self.has_mech and sv.field_transfer != "constant":
+            self.mech = FieldTransfer(self.mech, faces, mu_bath, T1, T_range, sv.field_transfer)
         self.T_init = np.full(ncells, float(T_gel))
         self.mu_init = np.full(ncells, float(mu_gel))
         # a checkpoint written before solver.transport_engine existed resumes on its default, the engine it ran

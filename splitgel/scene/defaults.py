@@ -129,7 +129,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "transport_tol": (1e-10, "transport linear solver tolerance (relative to the right-hand side)"),
         "field_transfer": ("linear", 'how the cells\' mu and T reach the mechanics\' quadrature points: "linear" '
                                      '(limited least-squares reconstruction with the bath value on bath faces, '
-                                     'cell means kept) or "constant" (the cell value)'),
+                                     'cell means kept), "quadratic" (the same plus a smoothly limited quadratic part, '
+                                     'quadrilaterals and hexahedra) or "constant" (the cell value)'),
         "memory_limit_gb": (0.0, "refuse a mesh whose expected peak memory exceeds this (GB); 0: the smaller of "
                                  "total memory and the process's address-space limit"),
         "snap": (False, "a full-tolerance mechanics solve whose Newton fails is retried by a damped descent of the "

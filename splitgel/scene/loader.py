@@ -217,8 +217,8 @@ def _check_values(doc: dict) -> None:
     ndim = 3 if sc["kind"] == "3d" else 2
     if len(g) not in (1, ndim) or not all(_is_number(x) and x > 0 for x in g):
         raise InputError(f"mesh.grading must be 1 or {ndim} positive numbers, got {g!r}")
-    if doc["solver"]["field_transfer"] not in ("linear", "constant"):
-        raise InputError(f"solver.field_transfer must be \"linear\" or \"constant\", got "
+    if doc["solver"]["field_transfer"] not in ("linear", "quadratic", "constant"):
+        raise InputError(f"solver.field_transfer must be \"linear\", \"quadratic\" or \"constant\", got "
                          f"{doc['solver']['field_transfer']!r}")
     if time["scheme"] not in SCHEMES:
         raise InputError(f"time.scheme must be one of {', '.join(SCHEMES)}, got {time['scheme']!r}")
