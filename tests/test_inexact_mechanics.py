@@ -17,8 +17,10 @@ from splitgel.run.figures import read_history
 
 ROOT = Path(__file__).resolve().parents[1]
 M1 = str(ROOT / "studies" / "cube_method1.toml")
+# the linear transfer, on which the tolerances below were measured (with the quadratic one the
+# two loops' states at time.end differ by 7.6e-8, the step sequences' share of the time error)
 SETS = ["mesh.cells=[3, 3, 3]", "mesh.order=2", "time.end=0.5", "time.stop_tol=0",
-        "output.xdmf=false", "output.figures=false", 'time.coupling="fixed-stress"']
+        "output.xdmf=false", "output.figures=false", 'time.coupling="fixed-stress"', 'solver.field_transfer="linear"']
 
 
 def _run(out, forcing):

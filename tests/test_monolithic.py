@@ -23,8 +23,10 @@ from splitgel.scene.loader import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
 M1 = str(ROOT / "studies" / "cube_method1.toml")
+# the linear transfer, on which the solve counts below were measured; the quadratic one (the
+# default) is compared on its own below
 SETS = ["mesh.cells=[3, 3, 3]", "mesh.order=2", "time.end=0.5", "time.stop_tol=0",
-        "output.xdmf=false", "output.figures=false"]
+        "output.xdmf=false", "output.figures=false", 'solver.field_transfer="linear"']
 
 
 def _coupled_system(monkeypatch, extra=()):
@@ -47,7 +49,7 @@ def _coupled_system(monkeypatch, extra=()):
     return tr, grabbed
 
 
-@pytest.mark.parametrize("transfer", ["linear", "constant"])
+@pytest.mark.parametrize("transfer", ["linear", "quadratic", "constant"])
 def test_coupled_jacobian_matches_central_differences(monkeypatch, transfer):
     tr, g = _coupled_system(monkeypatch, [f'solver.field_transfer="{transfer}"'])
     R, free = g["residual"], g["free"]
@@ -106,9 +108,9 @@ def test_reconstruction_derivative_matches_brute_force(monkeypatch):
     assert np.max(np.abs(J - brute)) < 1e-6 * np.max(np.abs(brute))
 
 
-def _run(out, coupling):
+def _run(out, coupling, *extra):
     args = ["run", M1, "--out", str(out), "--quiet"]
-    for s in (*SETS, f'time.coupling="{coupling}"'):
+    for s in (*SETS, f'time.coupling="{coupling}"', *extra):
         args += ["--set", s]
     assert main(args) == 0
     return json.loads((out / "summary.json").read_text()), read_history(out / "history.csv")
@@ -128,6 +130,23 @@ def test_monolithic_gives_the_splits_answer(runs):
     t = np.linspace(0.01, 0.5, 50)
     v0, v1 = (np.interp(t, h["tbar"], h["volume_ratio"]) for h in (h0, h1))
     assert np.max(np.abs(v1 / v0 - 1)) < 1e-6
+
+
+def test_monolithic_gives_the_splits_answer_with_the_quadratic_transfer(tmp_path):
+    """The same fixed point with the quadratic transfer.  The two step sequences differ at the
+    loops' tolerance, so the states at time.end differ by that much of the time error: measured
+    3.1e-8 on the volume (the linear pair: 4.5e-9, and 3.7e-8 with time.tol = 1e-9)."""
+    quad = 'solver.field_transfer="quadratic"'
+    (s0, h0), (s1, h1) = (_run(tmp_path / c, c, quad) for c in ("fixed-stress", "monolithic"))
+    assert s1["resolved"]["solver"]["field_transfer"] == "quadratic"
+    assert s1["final"]["volume_ratio"] == pytest.approx(s0["final"]["volume_ratio"], rel=1e-7)
+    for p in "ABCD":
+        assert s1["probes"][p]["stretch"] == pytest.approx(s0["probes"][p]["stretch"], rel=2e-7)
+    t = np.linspace(0.01, 0.5, 50)
+    v0, v1 = (np.interp(t, h["tbar"], h["volume_ratio"]) for h in (h0, h1))
+    assert np.max(np.abs(v1 / v0 - 1)) < 1e-6
+    assert s1["totals"]["linear_solves"] < s0["totals"]["linear_solves"]
+    assert max(s0["mass_error"], s1["mass_error"]) < 1e-8
 
 
 def test_monolithic_needs_fewer_linear_solves_and_keeps_the_ledger(runs):

@@ -168,7 +168,10 @@ def test_both_processes_cube_same_on_both_transport_engines(tmp_path):
         out = tmp_path / engine
         # both on the split: the coupled Newton ("auto" on scipy) would bypass FiPy's solves
         assert run("cube_both.toml", out, "time.end=0.002", "output.xdmf=false", "output.figures=false",
-                   f'solver.transport_engine="{engine}"', 'time.coupling="fixed-stress"') == 0
+                   f'solver.transport_engine="{engine}"', 'time.coupling="fixed-stress"',
+                   # step for step on the linear transfer; on the quadratic one an accept at the
+                   # tolerance flips and the runs part by one step (101 against 102)
+                   'solver.field_transfer="linear"') == 0
         s = json.loads((out / "summary.json").read_text())
         assert s["resolved"]["solver"]["transport_engine"] == engine
         hist[engine] = read_history(out / "history.csv")

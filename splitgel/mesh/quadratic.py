@@ -18,9 +18,8 @@ whose quadrature mean over the cell is ``v_c`` for any ``g`` and symmetric ``H``
 
 * the mean of every cell sharing a vertex with ``c``: ``v_n - v_c = g . d_n +
   (d_n^T H d_n + tr(H (M_n - M_c))) / 2`` (exact for the mean of a quadratic);
-* the images of those cells mirrored through the closed boundary facets (symmetry
-  planes, substrates: zero normal gradient) of any cell of the stencil, with the
-  mirrored moments;
+* the images of those cells mirrored through the cell's own closed boundary facets
+  (symmetry planes, substrates: zero normal gradient), with the mirrored moments;
 * the bath value at the centroid of every bath facet of the stencil (a point value).
 
 The fit is exact for quadratic fields (a test checks it) and linear in the cell values and
@@ -84,9 +83,6 @@ def _mirror_planes(mesh, fixed):
         b = mesh.p[:, mesh.facets[2, closed]] - mesh.p[:, mesh.facets[0, closed]]
         n = np.cross(a.T, b.T).T
     n = n / np.linalg.norm(n, axis=0)
-    # one sign per plane (its largest component positive), so facets of a plane are recognised as one
-    big = np.argmax(np.abs(n), axis=0)
-    n = n * np.sign(n[big, np.arange(n.shape[1])])
     return mesh.f2t[0, closed], xf, n
 
 
@@ -187,13 +183,11 @@ def _fit(mesh, xq, dx, xc, fixed, stencil):
     for c in range(nc):
         cells = stencil.indices[stencil.indptr[c]:stencil.indptr[c + 1]]
         pts, mom, src = [xc[:, cells]], [M[cells]], [cells]
-        seen = {}
-        for k in sorted({k for j in cells for k in planes_of[j]}):
+        # only the cell's own closed facets: a neighbour's plane is farther than the stencil
+        # reaches on a flat boundary, and on a curved one (a sealed inner wall) it is another
+        # plane, whose images would make the cells near a symmetry side unlike the others
+        for k in planes_of[c]:
             n = normal[:, k]
-            key = (tuple(np.round(n, 9)), round(float(n @ xf_closed[:, k]), 9))
-            if key in seen:
-                continue  # another facet of the same plane
-            seen[key] = True
             R = eye - 2.0 * np.outer(n, n)
             pts.append(xc[:, cells] - 2.0 * np.outer(n, n @ (xc[:, cells] - xf_closed[:, [k]])))
             mom.append(np.einsum("ij,cjk,lk->cil", R, M[cells], R))

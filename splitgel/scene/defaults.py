@@ -127,10 +127,11 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                                       "face coefficients, r-weighting and exact volumes, the tangential flux "
                                       "swept as an explicit source); see docs/model.md section 9"),
         "transport_tol": (1e-10, "transport linear solver tolerance (relative to the right-hand side)"),
-        "field_transfer": ("linear", 'how the cells\' mu and T reach the mechanics\' quadrature points: "linear" '
-                                     '(limited least-squares reconstruction with the bath value on bath faces, '
-                                     'cell means kept), "quadratic" (the same plus a smoothly limited quadratic part, '
-                                     'quadrilaterals and hexahedra) or "constant" (the cell value)'),
+        "field_transfer": ("quadratic", 'how the cells\' mu and T reach the mechanics\' quadrature points: '
+                                        '"quadratic" (a least-squares quadratic fit over the cells sharing a vertex, '
+                                        'with the bath value on bath faces, added to "linear" by a smooth limiter; '
+                                        'cell means kept), "linear" (limited least-squares gradient) or "constant" '
+                                        '(the cell value)'),
         "memory_limit_gb": (0.0, "refuse a mesh whose expected peak memory exceeds this (GB); 0: the smaller of "
                                  "total memory and the process's address-space limit"),
         "snap": (False, "a full-tolerance mechanics solve whose Newton fails is retried by a damped descent of the "
@@ -202,8 +203,9 @@ SCHEMES = ("bdf2", "euler")
 COUPLINGS = ("auto", "monolithic", "fixed-stress")
 
 #: what a key meant before it existed, where that is not its default: a scene resolved by an
-#: older splitgel (a checkpoint) lacks the key and keeps running as it did (the split)
-LEGACY = {("time", "coupling"): "fixed-stress"}
+#: older splitgel (a checkpoint) lacks the key and keeps running as it did (the split; the
+#: cell value in each element, from before solver.field_transfer)
+LEGACY = {("time", "coupling"): "fixed-stress", ("solver", "field_transfer"): "constant"}
 
 
 def missing_value(section: str, key: str):
