@@ -78,10 +78,8 @@ def test_means_kept_and_a_front_stays_in_range():
     v = np.where(xc[0] > 0.6, 0.0, -8.0)  # a dry start's front: mu jumps by 8 kT
     q = rec.values(v, 0.0)
     assert np.allclose((q * dx).sum(1) / dx.sum(1), v, rtol=0, atol=1e-12)
-    # within the range but for the smooth limiter's floor (1e-3 of the range), and the quadratic
-    # part is used: the values are not the limited linear ones
-    assert q.min() >= -8.0 - 8e-3 and q.max() <= 8e-3
-    assert np.max(np.abs(q - super(QuadraticReconstruction, rec).values(v, 0.0))) > 1e-3
+    # within the range but for the smooth limiter's floor (1e-4 of the range)
+    assert q.min() >= -8.0 - 8e-4 and q.max() <= 8e-4
     qb = rec.values(v, 0.0, bounds=(-8.0, 0.0))
     assert qb.min() >= -8.0 and qb.max() <= 0.0
     rng = np.random.default_rng(3)

@@ -78,17 +78,16 @@ CASES = [
          sets=CUBE2 + ["time.dt0=10.0", "time.dt_max=10.0", "time.end=200.0"],
          expect="equilibrium", tol=1e-4, quick=True,
          note="backward Euler + fixed-stress must be stable for huge steps"),
-    # the linear transfer: on 2^3 cells the quadratic one's in-cell variation (each cell's stencil
-    # is the whole mesh) moves the cell means by up to 5.6e-5 of the jump outside the initial
-    # range in these ten steps (-0.0160546 against -0.0160537), the nonlinear J(mu) over the
-    # cell: no bound applies to mu (the Mandel-Cryer dip), so the case keeps the check on
-    # the transfer it was made for
+    # the linear transfer: with the quadratic one the cell means leave the initial range in these
+    # ten steps by the smooth limiter's floor (-0.0160538 against -0.0160537, 6e-6 of the jump;
+    # the check's slack is 1e-8), which no bound forbids (the Mandel-Cryer dip), so the
+    # case keeps its strict check on the transfer it was made for
     dict(name="dt = 1e-9 (tiny), method 1", scene=M1,
          sets=CUBE2 + ["time.dt0=1e-9", "time.dt_max=1e-9", "time.end=1e-8", "time.stop_tol=0",
                        'solver.field_transfer="linear"'],
          expect="end", tol=None, quick=True,
          note="ten steps of 1e-9: no oscillation / mu within [mu0, mu_bath] (Q1, cell-constant mu)"),
-    dict(name="dt = 1e-9 (tiny), method 1, Q2", scene=M1,  # quadratic: -0.0160539 (as above)
+    dict(name="dt = 1e-9 (tiny), method 1, Q2", scene=M1,  # quadratic: -0.0160538 (as above)
          sets=CUBE2_Q2 + ["time.dt0=1e-9", "time.dt_max=1e-9", "time.end=1e-8", "time.stop_tol=0",
                           'solver.field_transfer="linear"'],
          expect="end", tol=None, quick=False,

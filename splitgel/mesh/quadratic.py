@@ -32,7 +32,7 @@ The limiter.  The quadratic part is added to the limited linear reconstruction `
 
 where ``room_q`` is the distance from ``L_q`` to the edge of the range of the stencil's
 values (and of the bath value where the stencil touches the bath, and of ``bounds`` where
-given) in the direction of the correction, plus 1e-3 of that range (and 1e-14 of the value).  ``theta`` is a
+given) in the direction of the correction, plus 1e-4 of that range (and 1e-14 of the value).  ``theta`` is a
 smooth function of the values (a Barth-Jespersen factor here, a ``min`` over the points,
 stalled the coupled Newton of the method-1 cube at tbar 11 with steps of 3e-8), close to 1
 where the quadratic stays well inside the range and about ``room / |Q - L|`` where it
@@ -49,7 +49,7 @@ from .reconstruct import QuadratureReconstruction
 
 #: the exponent of the smooth limiter's p-norm, and its floor as a fraction of the range
 LIMITER_P = 4.0
-LIMITER_FLOOR = 1e-3
+LIMITER_FLOOR = 1e-4
 
 
 def vertex_stencils(mesh) -> sp.csr_matrix:
