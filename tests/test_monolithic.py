@@ -122,14 +122,19 @@ def runs(tmp_path_factory):
     return {c: _run(base / c, c) for c in ("fixed-stress", "monolithic")}
 
 
-def test_monolithic_gives_the_splits_answer(runs):
-    (s0, h0), (s1, h1) = runs["fixed-stress"], runs["monolithic"]
-    assert s1["final"]["volume_ratio"] == pytest.approx(s0["final"]["volume_ratio"], rel=1e-8)
+def _same_answer(split, mono, rel_volume, rel_probes):
+    """The two runs' end states within the given tolerances, and their histories within 1e-6."""
+    (s0, h0), (s1, h1) = split, mono
+    assert s1["final"]["volume_ratio"] == pytest.approx(s0["final"]["volume_ratio"], rel=rel_volume)
     for p in "ABCD":
-        assert s1["probes"][p]["stretch"] == pytest.approx(s0["probes"][p]["stretch"], rel=1e-7)
+        assert s1["probes"][p]["stretch"] == pytest.approx(s0["probes"][p]["stretch"], rel=rel_probes)
     t = np.linspace(0.01, 0.5, 50)
     v0, v1 = (np.interp(t, h["tbar"], h["volume_ratio"]) for h in (h0, h1))
     assert np.max(np.abs(v1 / v0 - 1)) < 1e-6
+
+
+def test_monolithic_gives_the_splits_answer(runs):
+    _same_answer(runs["fixed-stress"], runs["monolithic"], 1e-8, 1e-7)
 
 
 def test_monolithic_gives_the_splits_answer_with_the_quadratic_transfer(tmp_path):
@@ -137,14 +142,10 @@ def test_monolithic_gives_the_splits_answer_with_the_quadratic_transfer(tmp_path
     loops' tolerance, so the states at time.end differ by that much of the time error: measured
     3.1e-8 on the volume (the linear pair: 4.5e-9, and 3.7e-8 with time.tol = 1e-9)."""
     quad = 'solver.field_transfer="quadratic"'
-    (s0, h0), (s1, h1) = (_run(tmp_path / c, c, quad) for c in ("fixed-stress", "monolithic"))
+    split, mono = (_run(tmp_path / c, c, quad) for c in ("fixed-stress", "monolithic"))
+    (s0, _), (s1, _) = split, mono
     assert s1["resolved"]["solver"]["field_transfer"] == "quadratic"
-    assert s1["final"]["volume_ratio"] == pytest.approx(s0["final"]["volume_ratio"], rel=1e-7)
-    for p in "ABCD":
-        assert s1["probes"][p]["stretch"] == pytest.approx(s0["probes"][p]["stretch"], rel=2e-7)
-    t = np.linspace(0.01, 0.5, 50)
-    v0, v1 = (np.interp(t, h["tbar"], h["volume_ratio"]) for h in (h0, h1))
-    assert np.max(np.abs(v1 / v0 - 1)) < 1e-6
+    _same_answer(split, mono, 1e-7, 2e-7)
     assert s1["totals"]["linear_solves"] < s0["totals"]["linear_solves"]
     assert max(s0["mass_error"], s1["mass_error"]) < 1e-8
 
