@@ -32,12 +32,14 @@ The limiter.  The quadratic part is added to the limited linear reconstruction `
 
 where ``room_q`` is the distance from ``L_q`` to the edge of the range of the stencil's
 values (and of the bath value where the stencil touches the bath, and of ``bounds`` where
-given) in the direction of the correction, plus 1e-4 of that range (and 1e-14 of the value).  ``theta`` is a
-smooth function of the values (a Barth-Jespersen factor here, a ``min`` over the points,
-stalled the coupled Newton of the method-1 cube at tbar 11 with steps of 3e-8), close to 1
-where the quadratic stays well inside the range and about ``room / |Q - L|`` where it
-would leave it, so a front is represented by the limited linear part alone.  The mean of
-every cell is kept.
+given) in the direction of the correction, plus a floor of 1e-4 of that range (and 1e-14
+of the value).  ``theta`` is a smooth function of the values (a Barth-Jespersen factor
+here, a ``min`` over the points, stalled the coupled Newton of the method-1 cube at tbar
+11 with steps of 3e-8), close to 1 where the quadratic stays well inside the range and
+about ``room / |Q - L|`` where it would leave it, so a front is represented by the
+limited linear part alone.  The values may pass the range by about the floor (below
+1e-3 kT at a dry start's 6 kT front); ``bounds`` (a temperature's) are kept exactly, by
+clipping.  The mean of every cell is kept, except where a bound clips.
 """
 
 from __future__ import annotations

@@ -4,12 +4,13 @@ The finite volumes give one mu (and T) per cell; the gel's stress needs them at 
 quadrature points.  ``solver.field_transfer = "constant"`` takes the cell value
 everywhere in the element (first order at the bath: an element beside the bath sees its
 own mean, which lags the bath value until the whole cell has equilibrated, so surface
-stretches reach their final values about h^2/D late).  ``"linear"`` (the default) takes
-the limited least-squares reconstruction of :mod:`splitgel.mesh.reconstruct`, with the
-bath value on bath faces, and keeps each element's quadrature mean equal to its cell
-value, so the solvent balance and its capacity are unchanged.  ``"quadratic"`` adds a
+stretches reach their final values about h^2/D late).  ``"linear"`` takes the limited
+least-squares reconstruction of :mod:`splitgel.mesh.reconstruct`, with the bath value on
+bath faces, and keeps each element's quadrature mean equal to its cell value, so the
+solvent balance and its capacity are unchanged.  ``"quadratic"`` (the default) adds a
 quadratic part where it stays inside the local range (:mod:`splitgel.mesh.quadratic`):
-the same means, about 1.7 times less error in the surface stretches of the cubes.
+the same means, 40-50 % less error in the face stretch of the cubes, and a smooth map
+for the coupled Newton.
 
 :class:`FieldTransfer` wraps a mechanics object as the coupling's MechanicsPort; all
 else is passed through.
