@@ -214,8 +214,14 @@ def lowest_eigenvalues(K, M, free, modes=3, max_shifts=40, method="auto", near_n
             log.warning("no shift below the lowest eigenvalue found (inertia %s): dense eigensolver", below)
             w, v = _dense(Kf, Mf, k)
         else:
-            w, v = spla.eigsh(Kf, k=k, M=Mf, sigma=sigma, which="LM")
-            order = np.argsort(w)
+            # a symmetric mesh has repeated eigenvalues, of which single-vector Lanczos may return
+            # one copy and the next eigenvalue instead of the other (the 3^3 box's third mode came
+            # out 2.7 % high in one CI run of ten): ask for a few more and keep the lowest; a
+            # fixed start vector makes the monitor's numbers the same in every run (and resume)
+            extra = min(n - 1, k + 3)
+            v0 = np.random.default_rng(0).standard_normal(n)
+            w, v = spla.eigsh(Kf, k=extra, M=Mf, sigma=sigma, which="LM", v0=v0)
+            order = np.argsort(w)[:k]
             w, v = w[order], v[:, order]
     vec = np.zeros((K.shape[0], len(w)))
     vec[idx] = v
