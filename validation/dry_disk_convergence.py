@@ -22,7 +22,6 @@ are bath points whose t50 tends to 0.
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -38,20 +37,11 @@ JUDGED = ("volume", "centre")
 
 
 def _times(gel, cells, out):
-    from splitgel.run import run_scene
-    from splitgel.run.figures import read_history
-    from splitgel.scene import load_scene
-
+    """t50/t90/t99 of each quantity on ``cells``, the run's summary and its wall time."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from time_order import fraction_times
+    from time_order import _run, fraction_times
 
-    scene = load_scene(ROOT / "studies" / f"dry_disk_{gel}.toml",
-                       [f"mesh.cells=[{cells[0]}, {cells[1]}]", "output.xdmf=false", "output.figures=false",
-                        "output.checkpoint_every=0"])
-    t0 = time.perf_counter()
-    summary = run_scene(scene, out, quiet=True, overwrite=True)
-    wall = time.perf_counter() - t0
-    h = read_history(Path(out) / "history.csv")
+    h, summary, wall = _run(f"dry_disk_{gel}", [f"mesh.cells=[{cells[0]}, {cells[1]}]"], out)
     # the runs end at equilibrium (the stop test), so each quantity's last value is its end value
     columns = {"volume": "volume_ratio_dry", "centre": "centre.stretch", "face": "face.stretch"}
     times = {q: fraction_times(h["tbar"], h[c], float(h[c][-1])) for q, c in columns.items()}
@@ -60,10 +50,14 @@ def _times(gel, cells, out):
 
 def richardson(coarse, medium, fine):
     """``(limit, order)`` from three values on meshes refined by 2 each time (nan where not monotone)."""
-    r = (coarse - medium) / (medium - fine)
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from static_convergence import _richardson
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.float64(coarse - medium) / (medium - fine)
     if not np.isfinite(r) or r <= 1.0:
         return float("nan"), float("nan")
-    return float(fine - (medium - fine) / (r - 1.0)), float(np.log2(r))
+    return tuple(float(x) for x in _richardson([coarse, medium, fine]))
 
 
 def run(out: Path, quick: bool = False):

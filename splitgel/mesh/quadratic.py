@@ -65,8 +65,8 @@ def vertex_stencils(mesh) -> sp.csr_matrix:
     return A
 
 
-def _moments(xq, dx, xc):
-    off = xq - xc[:, :, None]
+def _moments(off, dx):
+    """Per cell, the second moments of its points about its centre (``off``: the offsets)."""
     return np.einsum("icq,jcq,cq->cij", off, off, dx) / dx.sum(axis=1)[:, None, None]
 
 
@@ -116,15 +116,10 @@ class QuadraticReconstruction(QuadratureReconstruction):
 
     def __init__(self, mesh, xq, dx, fixed_facets=()):
         super().__init__(mesh, xq, dx, fixed_facets)
-        fixed = np.zeros(mesh.facets.shape[1], bool)
-        fixed[np.asarray(fixed_facets, dtype=np.int64)] = True
-        xc = np.einsum("icq,cq->ic", xq, dx) / dx.sum(axis=1)
         self.stencil = vertex_stencils(mesh)
-        self._Q, self._Qb = _fit(mesh, xq, dx, xc, fixed, self.stencil)
-        bath_cells = np.zeros(xc.shape[1], bool)
-        bath_cells[mesh.f2t[0, np.flatnonzero(fixed)]] = True
+        self._Q, self._Qb = _fit(mesh, self.offset, dx, self.xc, self.fixed, self.stencil)
         #: cells whose stencil holds a bath facet: their range includes the bath value
-        self.near_bath = (self.stencil @ bath_cells.astype(float)) > 0
+        self.near_bath = (self.stencil @ self.touches.astype(float)) > 0
         self._shape = dx.shape
 
     def _range(self, v, v_b, bounds):
@@ -163,11 +158,12 @@ class QuadraticReconstruction(QuadratureReconstruction):
         return A
 
 
-def _fit(mesh, xq, dx, xc, fixed, stencil):
-    """The sparse map (cell values, bath value) -> quadratic values at the quadrature points."""
+def _fit(mesh, off, dx, xc, fixed, stencil):
+    """The sparse map (cell values, bath value) -> quadratic values at the quadrature points
+    (``off``: the points' offsets from their cell centres ``xc``)."""
     dim, nc = xc.shape
     nq = dx.shape[1]
-    M = _moments(xq, dx, xc)
+    M = _moments(off, dx)
     owner, xf_closed, normal = _mirror_planes(mesh, fixed)
     bath = np.flatnonzero(fixed)
     xf_bath = mesh.p[:, mesh.facets[:, bath]].mean(axis=1)
@@ -178,7 +174,6 @@ def _fit(mesh, xq, dx, xc, fixed, stencil):
     baths_of = [[] for _ in range(nc)]
     for k, c in enumerate(bath_owner):
         baths_of[c].append(k)
-    off = xq - xc[:, :, None]
     rows, cols, vals = [], [], []
     Qb = np.zeros((nc, nq))
     eye = np.eye(dim)

@@ -212,11 +212,13 @@ class QuadratureReconstruction:
     def __init__(self, mesh, xq, dx, fixed_facets=()):
         #: the cell across each facet, kept: the limiter needs it at every evaluation
         self.other = neighbours(mesh)
-        fixed = np.zeros(mesh.facets.shape[1], bool)
-        fixed[np.asarray(fixed_facets, dtype=np.int64)] = True
-        xc = np.einsum("icq,cq->ic", xq, dx) / dx.sum(axis=1)
-        self.G, self.gb, self.touches, self.normal, self.across = gradient_operator(mesh, xc, fixed, self.other)
-        self.offset = xq - xc[:, :, None]
+        #: the bath facets as a mask, and the cell centres (the weighted means of the points)
+        self.fixed = np.zeros(mesh.facets.shape[1], bool)
+        self.fixed[np.asarray(fixed_facets, dtype=np.int64)] = True
+        self.xc = np.einsum("icq,cq->ic", xq, dx) / dx.sum(axis=1)
+        self.G, self.gb, self.touches, self.normal, self.across = gradient_operator(mesh, self.xc, self.fixed,
+                                                                                    self.other)
+        self.offset = xq - self.xc[:, :, None]
         #: the colouring of the cells for :meth:`jacobian`, made on its first call
         self._colours = None
 
