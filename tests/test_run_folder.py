@@ -360,8 +360,9 @@ def _have_pardiso():
 
 
 @pytest.mark.parametrize("transfer, linear", [
-    ("linear", "superlu"), ("constant", "superlu"),
-    pytest.param("linear", "pardiso", marks=pytest.mark.skipif(not _have_pardiso(), reason="pypardiso not installed"))])
+    ("quadratic", "superlu"), ("linear", "superlu"), ("constant", "superlu"),
+    *(pytest.param(t, "pardiso", marks=pytest.mark.skipif(not _have_pardiso(), reason="pypardiso not installed"))
+      for t in ("quadratic", "linear"))])
 def test_method1_kill_then_resume_repeats_the_run_exactly(tmp_path, transfer, linear):
     """The mechanics keeps its factorisations across steps.  At each checkpoint the runner
     drops the drained ones and keeps the coupled step's, whose origin (x, T, dt, pivoting,
