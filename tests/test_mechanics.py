@@ -225,6 +225,23 @@ def test_cell_fields_probes_and_outputs():
     assert nd.shape == (27, 3) and np.allclose(nd, (l / 2.0 - 1.0) * mech.mesh.p.T)
 
 
+@pytest.mark.parametrize("kind, make", [("3d", lambda: distort(box([1, 1, 1], 2), 0.2, seed=1)),
+                                        ("plane_strain", lambda: distort(box([1, 1], 3), 0.2, seed=2))])
+def test_cell_inverse_strain_is_the_mean_of_the_inverse(kind, make):
+    """``Cinv_p`` (by cofactors) is the element mean of ``np.linalg.inv(F'^T F')`` on a sheared state."""
+    mech = GelMechanics(make(), GEL, F0=(2.0, 2.2, 2.4), bcs={}, order=2, kind=kind)
+    rng = np.random.default_rng(3)
+    u = 0.01 * rng.standard_normal(mech.ndofs)
+    _, Fp = mech.kinematics(u)
+    C = np.einsum("kI...,kJ...->...IJ", Fp, Fp)
+    d = mech.dim
+    direct = np.moveaxis(np.linalg.inv(C)[..., :d, :d], (-2, -1), (0, 1))
+    w = mech.dx
+    expect = np.sum(direct * w, axis=-1) / np.sum(w, axis=-1)
+    for fields in (mech.cell_fields(u, 0.0, 295.0), mech.transport_fields(u)):
+        assert np.allclose(fields["Cinv_p"], expect, rtol=1e-11, atol=0)
+
+
 def test_inadmissible_state_is_reported_not_raised():
     mech = GelMechanics(box([1, 1, 1], 2), GEL, F0=1.05, bcs={**SYM3, "zmax": ("stretch", 2, 0.5)})
     res = mech.solve(mu=0.0, T=295.0)

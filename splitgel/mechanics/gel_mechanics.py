@@ -538,15 +538,13 @@ class GelMechanics:
         F, Fp = self.kinematics(u)
         with np.errstate(invalid="ignore", divide="ignore"):
             J = law.det(F)
-            C = np.einsum("kI...,kJ...->IJ...", Fp, Fp)
-            Cinv = np.linalg.inv(C.transpose(2, 3, 0, 1)).transpose(2, 3, 0, 1)
             out = {
                 "J": self._mean(J),
                 "Jp": self._mean(J / self.J0),
                 "Ibar": self._mean(law.isochoric_invariant(F)),
                 "sigma_m": self._mean(law.mean_stress(F, mu, T, self.gel)),
                 "von_mises": self._mean(law.von_mises(F, mu, T, self.gel)),
-                "Cinv_p": self._mean(Cinv[: self.dim, : self.dim]),
+                "Cinv_p": self._mean(self._cinv_p(Fp, law.det(Fp))),
             }
         return out
 
@@ -557,13 +555,16 @@ class GelMechanics:
         Newton evaluates them at every iterate).
         """
         F, Fp = self.kinematics(u)
-        d = self.dim
         with np.errstate(invalid="ignore", divide="ignore"):
             Jp = law.det(Fp)
-            # C'^{-1} = F'^{-1} F'^{-T} = G^T G with G = F'^{-T} = cof F' / J'
-            G = law.cofactor(Fp)[:, :d] / Jp
-            Cinv = np.einsum("kI...,kJ...->IJ...", G, G)
+            Cinv = self._cinv_p(Fp, Jp)
         return {"J": self._mean(Jp * self.J0), "Jp": self._mean(Jp), "Cinv_p": self._mean(Cinv)}
+
+    def _cinv_p(self, Fp, Jp):
+        """``(F'^T F')^{-1}`` in the mesh dimensions, by cofactors (a batched ``inv`` cost 1.4 s a cube run)."""
+        # C'^{-1} = F'^{-1} F'^{-T} = G^T G with G = F'^{-T} = cof F' / J'
+        G = law.cofactor(Fp)[:, : self.dim] / Jp
+        return np.einsum("kI...,kJ...->IJ...", G, G)
 
     def volume_derivative(self, u):
         """``d (J w_q / J0) / d u_e`` at each quadrature point: (nel, nqp, nvec).
