@@ -46,6 +46,9 @@ def swelling_time(tbar, stretch, s0, s_inf, tol=0.01):
 def compare(out, cells=(4, 4, 4), order=1, tol=0.01, extra=(), quiet=True, overwrite=False) -> dict:
     """Run the three cube scenes into ``out/<run>`` and write the comparison.
 
+    The scenes run on ``cells`` uniform cells (their own grading is set back to 1), so
+    that the demo's small mesh is the one its documented numbers were measured on.
+
     ``out`` is locked while the comparison runs; a non-empty ``out`` is refused
     unless ``overwrite`` and it is an earlier comparison's folder (then it is cleared).
 
@@ -70,7 +73,8 @@ def _compare(out, cells, order, tol, extra, quiet) -> dict:
     out = Path(out)
     rows, histories = [], {}
     for label, name in RUNS:
-        scene = embedded_scene(name, [f"mesh.cells={list(cells)}", f"mesh.order={order}", *extra])
+        scene = embedded_scene(name, [f"mesh.cells={list(cells)}", f"mesh.order={order}", "mesh.grading=[1.0]",
+                                      *extra])
         setup = build_setup(scene)
         gel = setup.gel
         s0 = free_swelling(gel, setup.initial.mu).state(setup.initial.T).stretch

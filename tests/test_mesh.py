@@ -112,10 +112,10 @@ def test_load_errors(tmp_path):
         load(bad)
 
 
-def test_graded_axis_sizes_fall_geometrically_and_box_keeps_its_volume_and_faces():
+def test_graded_axis_sizes_fall_geometrically_and_graded_box_and_disk_keep_their_extent_and_faces():
     import skfem
 
-    from splitgel.mesh.builders import graded_axis
+    from splitgel.mesh.builders import axisym_disk, graded_axis
 
     x = graded_axis(0.5, 8, 3.0)
     h = np.diff(x)
@@ -126,3 +126,9 @@ def test_graded_axis_sizes_fall_geometrically_and_box_keeps_its_volume_and_faces
     vol = skfem.Functional(lambda w: 1.0 + 0 * w.x[0]).assemble(skfem.CellBasis(m, skfem.ElementHex1()))
     assert vol == pytest.approx(0.125, rel=1e-12)
     assert all(len(m.boundaries[f]) == 16 for f in ("xmin", "xmax", "zmin", "zmax"))
+    d = axisym_disk(5.0, 1.0, [10, 4], grading=[2.0, 3.0])
+    r, z = np.unique(d.p[0]), np.unique(d.p[1])
+    assert np.diff(r)[0] / np.diff(r)[-1] == pytest.approx(2.0) and np.diff(z)[0] / np.diff(z)[-1] == pytest.approx(3.0)
+    assert (r[-1], z[-1]) == (pytest.approx(5.0), pytest.approx(1.0))
+    assert {f: len(d.boundaries[f]) for f in ("axis", "outer", "bottom", "top")} == {
+        "axis": 4, "outer": 4, "bottom": 10, "top": 10}

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 M1 = str(ROOT / "studies" / "cube_method1.toml")
 # the linear transfer, on which the solve counts below were measured; the quadratic one (the
 # default) is compared on its own below
-SETS = ["mesh.cells=[3, 3, 3]", "mesh.order=2", "time.end=0.5", "time.stop_tol=0",
+SETS = ["mesh.cells=[3, 3, 3]", "mesh.grading=[1.0]", "mesh.order=2", "time.end=0.5", "time.stop_tol=0",
         "output.xdmf=false", "output.figures=false", 'solver.field_transfer="linear"']
 
 

@@ -44,6 +44,8 @@ def test_preset_sets_Nv_and_D_unless_given():
     ({}, ["output.probes.A=[0, 0]"], "output.probes.A must be 3 numbers"),
     ({}, ["nope"], "--set expects KEY=VALUE"),
     ({}, ["time.ends=3"], r"did you mean 'time.end'"),
+    ({}, ["mesh.shape='file'", "mesh.file='a.msh'", "mesh.grading=[2.0]"], "only the box, layer and disk"),
+    ({}, ["mesh.grading=[2.0, 1.0]"], "mesh.grading must be 1 or 3 positive numbers"),
 ])
 def test_bad_input_is_one_clear_line(doc, overrides, match):
     with pytest.raises(InputError, match=match) as info:

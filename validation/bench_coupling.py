@@ -32,8 +32,8 @@ def run_one(n: int, overrides=()) -> dict:
     from splitgel.run import run_scene
     from splitgel.scene import load_scene
 
-    sets = ["mesh.order=1", f"mesh.cells=[{n},{n},{n}]", "output.xdmf=false", "output.figures=false",
-            *overrides]
+    sets = ["mesh.order=1", f"mesh.cells=[{n},{n},{n}]", "mesh.grading=[1.0]", "output.xdmf=false",
+            "output.figures=false", *overrides]
     scene = load_scene(SCENE, sets)
     with tempfile.TemporaryDirectory() as tmp:
         t0, c0 = time.perf_counter(), time.process_time()

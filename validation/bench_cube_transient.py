@@ -1,7 +1,7 @@
 """What a transient step of the method-1 cube costs as the mesh grows (issue 10, item 4).
 
-The shipped ``cube_method1`` scene (an eighth of the cube, Q1 or Q2 hexahedra, the
-defaults of ``solver.linear = "auto"`` and ``time.coupling = "auto"``) is run for its
+The shipped ``cube_method1`` scene on uniform n^3 meshes (an eighth of the cube, Q1 or
+Q2 hexahedra, the defaults of ``solver.linear = "auto"`` and ``time.coupling = "auto"``) is run for its
 first ``steps`` accepted steps at each size, each run in its own process (so that its
 peak memory, ``ru_maxrss``, is its own) under an address-space limit.  Recorded per run:
 unknowns, the solver "auto" chose and why, wall time per step and its split into
@@ -62,8 +62,8 @@ def one(order: int, n: int, steps: int) -> dict:
 
     import splitgel
 
-    sets = {"mesh.cells": [n, n, n], "mesh.order": order, "output.xdmf": False, "output.figures": False,
-            "output.checkpoint_every": 0, "output.every": 10 ** 6, "time.end": 1e6}
+    sets = {"mesh.cells": [n, n, n], "mesh.order": order, "mesh.grading": [1.0], "output.xdmf": False,
+            "output.figures": False, "output.checkpoint_every": 0, "output.every": 10 ** 6, "time.end": 1e6}
     scene = splitgel.load_scene(ROOT / "studies" / "cube_method1.toml", sets)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run"

@@ -41,10 +41,12 @@ DESCRIPTION = "hard inputs (dry start, phase transition, extreme steps and Nv, d
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ROOT / "studies"
 
-#: small meshes for every case (the point is robustness, not resolution)
-CUBE2 = ["mesh.cells=[2, 2, 2]", "mesh.order=1", "output.every=1", "output.figures=false",
+#: small uniform meshes for every case (the point is robustness, not resolution; the cube
+#: scenes' own mesh is graded since 12^3 became their default, the cases keep the uniform
+#: cells they were measured on)
+CUBE2 = ["mesh.cells=[2, 2, 2]", "mesh.grading=[1.0]", "mesh.order=1", "output.every=1", "output.figures=false",
          "output.checkpoint_every=0"]
-CUBE2_Q2 = ["mesh.cells=[2, 2, 2]", "mesh.order=2", "output.every=1", "output.figures=false",
+CUBE2_Q2 = ["mesh.cells=[2, 2, 2]", "mesh.grading=[1.0]", "mesh.order=2", "output.every=1", "output.figures=false",
             "output.checkpoint_every=0"]
 M1 = "cube_method1.toml"
 M2 = "cube_method2.toml"
@@ -110,12 +112,12 @@ CASES = [
          expect="either", tol=1e-3, quick=False,
          note="gel equilibrated in an osmotic bath (mu = -0.16, collapsed) moved into pure water"),
     dict(name="distorted mesh 0.3 (3^3), method 1", scene=M1,
-         sets=["mesh.cells=[3, 3, 3]", "mesh.order=1", "mesh.distort=0.3", "output.every=1",
+         sets=["mesh.cells=[3, 3, 3]", "mesh.grading=[1.0]", "mesh.order=1", "mesh.distort=0.3", "output.every=1",
                "output.figures=false", "output.checkpoint_every=0", "time.end=200.0"],
          expect="equilibrium", tol=1e-3, quick=False,
          note="non-orthogonal cells: TPFA is inconsistent, but the end state is homogeneous"),
     dict(name="distorted mesh 0.3 (3^3), method 2", scene=M2,
-         sets=["mesh.cells=[3, 3, 3]", "mesh.order=1", "mesh.distort=0.3", "output.every=1",
+         sets=["mesh.cells=[3, 3, 3]", "mesh.grading=[1.0]", "mesh.order=1", "mesh.distort=0.3", "output.every=1",
                "output.figures=false", "output.checkpoint_every=0"],
          expect="equilibrium", tol=1e-4, quick=True,
          note="as above, heat-driven"),
@@ -125,7 +127,7 @@ CASES = [
          expect="end", tol=None, quick=False, timeout=90,
          note="the heat transport alone on the distorted mesh: T must stay in [283, 303] K"),
     dict(name="coarse mesh 1^3, method 1", scene=M1,
-         sets=["mesh.cells=[1, 1, 1]", "mesh.order=1", "output.every=1", "output.figures=false",
+         sets=["mesh.cells=[1, 1, 1]", "mesh.grading=[1.0]", "mesh.order=1", "output.every=1", "output.figures=false",
                "output.checkpoint_every=0", "time.end=200.0"],
          expect="equilibrium", tol=1e-4, quick=True,
          note="one cell, one transport unknown"),

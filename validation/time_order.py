@@ -139,7 +139,8 @@ def _cube_rows(n, order, rtols, workdir):
     for scheme, tols in (("euler", rtols[:-1]), ("bdf2", rtols)):
         for rtol in tols:
             h, s, wall = _run("cube_method1", [f"mesh.cells=[{n}, {n}, {n}]", f"mesh.order={order}",
-                                               f'time.scheme="{scheme}"', f"time.rtol={rtol}", "time.max_change=1.0"],
+                                               "mesh.grading=[1.0]", f'time.scheme="{scheme}"',
+                                               f"time.rtol={rtol}", "time.max_change=1.0"],
                               workdir / f"cube_{scheme}_{rtol}")
             tx = np.concatenate([fraction_times(h["tbar"], h["volume_ratio"], vol_final)] +
                                 [fraction_times(h["tbar"], h[f"{p}.stretch"], LAM_283) for p in "BCD"])

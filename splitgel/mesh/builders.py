@@ -131,7 +131,7 @@ def layer(width, thickness, cells, kind=None, grading=None):
     return _plane_tags(mesh, lengths, names)
 
 
-def axisym_disk(radius, thickness, cells, kind="quad"):
+def axisym_disk(radius, thickness, cells, kind="quad", grading=None):
     """The r-z section of a disk for axisymmetric mechanics (x = r, y = z).
 
     Parameters
@@ -141,6 +141,8 @@ def axisym_disk(radius, thickness, cells, kind="quad"):
     cells : int or (int, int)
         Cells along r and along z.
     kind : {"quad", "tri"}
+    grading : float or (float, float), optional
+        As in :func:`box`: small cells at ``outer`` (r) and at ``top`` (z).
 
     Returns
     -------
@@ -149,7 +151,7 @@ def axisym_disk(radius, thickness, cells, kind="quad"):
         (r = 0), ``outer`` (r = radius), ``bottom`` (z = 0), ``top`` (z = thickness).
     """
     lengths = _check_lengths([radius, thickness])
-    mesh = _grid(lengths, cells, kind, "quad")
+    mesh = _grid(lengths, cells, kind, "quad", grading)
     return _plane_tags(mesh, lengths, [("axis", "outer"), ("bottom", "top")])
 
 

@@ -212,7 +212,7 @@ def build_mesh(setup):
     elif m.shape == "disk":
         if kind != "axisymmetric":
             raise InputError('mesh.shape = "disk" is the r-z section of an axisymmetric scene')
-        mesh = meshes.axisym_disk(size[0], size[1], cells, kind=elem)
+        mesh = meshes.axisym_disk(size[0], size[1], cells, kind=elem, grading=list(m.grading))
     elif m.shape == "annulus":
         if kind != "3d" or elem != "hex":
             raise InputError('mesh.shape = "annulus" is a 3-D hex mesh (scene.kind = "3d", mesh.element = "hex")')

@@ -46,7 +46,7 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "element": ("hex", '"hex", "quad", "tet" or "tri" (tri/tet: mechanics-only scenes)'),
         "order": (1, "polynomial order of the displacement (1 or 2)"),
         "file": ("", "mesh file read with meshio (shape = \"file\")"),
-        "grading": ([1.0], "box and layer: per axis (one number: all axes), the first cell's size over the "
+        "grading": ([1.0], "box, layer and disk: per axis (one number: all axes), the first cell's size over the "
                            "last's; > 1 puts small cells at the max faces (the bath faces of the shipped scenes)"),
         "distort": (0.0, "random interior node perturbation, as a fraction of the cell size"),
         "boundaries": ({}, 'shape = "file": extra named boundaries for files without physical groups (VTK): '

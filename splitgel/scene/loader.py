@@ -217,6 +217,9 @@ def _check_values(doc: dict) -> None:
     ndim = 3 if sc["kind"] == "3d" else 2
     if len(g) not in (1, ndim) or not all(_is_number(x) and x > 0 for x in g):
         raise InputError(f"mesh.grading must be 1 or {ndim} positive numbers, got {g!r}")
+    if doc["mesh"]["shape"] in ("file", "annulus") and any(x != 1 for x in g):
+        raise InputError(f"mesh.grading = {g!r}: only the box, layer and disk builders grade their cells "
+                         f"(mesh.shape = {doc['mesh']['shape']!r}); set mesh.grading = [1.0]")
     if doc["solver"]["field_transfer"] not in ("linear", "quadratic", "constant"):
         raise InputError(f"solver.field_transfer must be \"linear\", \"quadratic\" or \"constant\", got "
                          f"{doc['solver']['field_transfer']!r}")
