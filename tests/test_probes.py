@@ -112,9 +112,13 @@ def test_fe_point_values_of_an_exactly_represented_displacement(order):
     assert u_pts[:, 0] == pytest.approx(0.05 * pts[:, 1] + c * pts[:, 0] ** 2, abs=1e-12)
 
 
-def test_a_probe_where_the_map_is_inverted_has_an_empty_stretch():
-    """J <= 0 at the point (a crease tip under penalty contact can overlap): no complex J^(1/3)."""
+@pytest.mark.parametrize("pull", [2.5, 0.48])
+def test_a_probe_where_the_map_is_inverted_has_an_empty_stretch(pull):
+    """J <= 0 at the point (a crease tip under penalty contact can overlap): no complex J^(1/3).
+    0 < J <= 1 (pull 0.48: J' = 1 - 2 pull at the vertex): a stretch, an empty mises, and no
+    numpy warning from the law's log(1 - 1/J)."""
     import json
+    import warnings
 
     import numpy as np
 
@@ -134,10 +138,16 @@ def test_a_probe_where_the_map_is_inverted_has_an_empty_stretch():
     u = np.zeros(mech.ndofs)
     x = mech.sbasis.doflocs
     top_right = np.flatnonzero((np.abs(x[0] - 1.0) < 1e-12) & (np.abs(x[1] - 1.0) < 1e-12))[0]
-    u[2 * top_right] = -2.5  # the top-right vertex pulled past the opposite corner
-    u[2 * top_right + 1] = -2.5
-    vals = probes.values(u, 0.0, 300.0, with_mu=False, with_T=False)
-    assert vals["tip"]["J"] <= 0 and vals["tip"]["stretch"] is None and vals["tip"]["mises"] is None
+    u[2 * top_right] = -pull  # 2.5: the top-right vertex pulled past the opposite corner
+    u[2 * top_right + 1] = -pull
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        vals = probes.values(u, 0.0, 300.0, with_mu=False, with_T=False)
+    if pull > 1:
+        assert vals["tip"]["J"] <= 0 and vals["tip"]["stretch"] is None
+    else:
+        assert 0 < vals["tip"]["J"] <= 1 and vals["tip"]["stretch"] == pytest.approx(vals["tip"]["J"] ** (1 / 3))
+    assert vals["tip"]["mises"] is None
     assert vals["base"]["stretch"] is not None and vals["base"]["J"] > 0
     json.dumps(json_clean(vals))  # the summary can be written
 

@@ -15,7 +15,9 @@ centre stretch (the probe at the disk's centre).  Pass: every one within 1 % (th
 goal for a shipped scene at its defaults), with an observed order above 1.
 
 The probe ``face`` (the top face at the axis) sits on a bath face and converges at order
-about 1 only (its t90 +10 % at 80 x 32): it is reported, not judged.  ``rim`` and ``edge``
+about 1 only (its t90 +10 % at 80 x 32): it is reported, not judged.  It has no smooth
+limit: from 120 x 48 cells on, the smooth state loses stability at the top face (the skin,
+held by the dry core, creases at the mesh's scale; docs/fig6.md).  ``rim`` and ``edge``
 are bath points whose t50 tends to 0.
 """
 

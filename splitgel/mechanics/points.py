@@ -89,7 +89,16 @@ class PointEvaluator:
         ----------
         mu, T : ndarray (npoints,)
             The transport fields at the points.
+
+        Returns
+        -------
+        ndarray (npoints,)
+            NaN where an element's field at the point is drier than dry (J <= 1: the mixing
+            law is not defined there), which a vertex extrapolated from an element folding at
+            an instability can be while its quadrature points are not.
         """
         idx = np.array([p[0] for p in self._pairs])
-        vm = law.von_mises(self._F(u), np.asarray(mu, float)[idx], np.asarray(T, float)[idx], self.mech.gel)
-        return self._mean(vm)
+        F = self._F(u)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            vm = law.von_mises(F, np.asarray(mu, float)[idx], np.asarray(T, float)[idx], self.mech.gel)
+        return self._mean(np.where(law.det(F) > 1.0, vm, np.nan))
