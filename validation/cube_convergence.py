@@ -114,7 +114,7 @@ def run(out: Path, quick: bool = False):
                 rows.append({"series": f"{scene} {q} t{frac}", "quantity": f"{q} t{frac}", "limit_tbar": lim,
                              "order": order, "shipped": f"{n_s}^3 graded {g_s:g}", "error": err, "judged": judged,
                              "wall_time_s": shipped[2], "steps": shipped[1]["steps"],
-                             "mass_error": shipped[1]["mass_error"],
+                             "mass_error": shipped[1].get("mass_error"),  # none without solvent transport (method 2)
                              **{f"err_{n}^3": ladder[n][0][q][i] / lim - 1.0 for n in plan["ladder"]}})
     listed = ", ".join(f"{r['series']} {100 * r['error']:+.2f} %" for r in rows if not r["judged"])
     return Report(NAME, rows, passed=ok,
