@@ -102,8 +102,9 @@ def run(out: Path, quick: bool = False):
         shipped = _times(scene, n_s, g_s, out / f"{scene}_{n_s}_graded{g_s:g}")
         for q in COLUMNS:
             for i, frac in enumerate((50, 90, 99)):
-                judged = (q, i) in JUDGED and (scene, q, i) not in UNSETTLED
-                if not judged and (q, i) not in LISTED and (scene, q, i) not in UNSETTLED:
+                unsettled = (scene, q, i) in UNSETTLED
+                judged = (q, i) in JUDGED and not unsettled
+                if not (judged or unsettled or (q, i) in LISTED):
                     continue
                 lim, order = richardson(hs, [ladder[n][0][q][i] for n in plan["ladder"]])
                 err = shipped[0][q][i] / lim - 1.0

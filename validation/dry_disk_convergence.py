@@ -53,13 +53,9 @@ def _times(gel, cells, out):
 def richardson(coarse, medium, fine):
     """``(limit, order)`` from three values on meshes refined by 2 each time (nan where not monotone)."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from static_convergence import _richardson
+    from cube_convergence import richardson as through_three
 
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.float64(coarse - medium) / (medium - fine)
-    if not np.isfinite(r) or r <= 1.0:
-        return float("nan"), float("nan")
-    return tuple(float(x) for x in _richardson([coarse, medium, fine]))
+    return through_three((1.0, 0.5, 0.25), (coarse, medium, fine))
 
 
 def run(out: Path, quick: bool = False):
