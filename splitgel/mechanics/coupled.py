@@ -86,14 +86,84 @@ class CellConstant:
         return self._P
 
 
+class FixedPattern:
+    """A sparse matrix's CSR structure from entry coordinates given once; each call then
+    sums its values into that structure (``np.bincount``), as the mechanics' scatter does.
+
+    ``sp.csr_matrix((v, (rows, cols)))`` sorts the coordinates at every call: 1.1 s of the
+    8^3 Q2 cube's 11 s of assembly went to that for coordinates that never change.
+
+    Parameters
+    ----------
+    rows, cols : ndarray of int
+        The entries' coordinates (duplicates are summed).
+    shape : (int, int)
+    """
+
+    def __init__(self, rows, cols, shape):
+        keys = np.asarray(rows, np.int64) * shape[1] + np.asarray(cols, np.int64)
+        unique, self._map = np.unique(keys, return_inverse=True)
+        self.shape = shape
+        self.indices = (unique % shape[1]).astype(np.int32)
+        counts = np.bincount(unique // shape[1], minlength=shape[0])
+        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+
+    def matrix(self, values):
+        """The CSR matrix with ``values`` (one per coordinate given) summed into place."""
+        data = np.bincount(self._map, weights=np.ravel(values), minlength=self.indices.size)
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
+
+
+class BlockPattern:
+    """A 2x2 block matrix (csc) put together on a kept structure.
+
+    ``sp.bmat`` builds the coordinates of every entry and sorts them at each call (1.7 s of
+    the 8^3 Q2 cube's coupled tangents).  The blocks' patterns do not change from one
+    tangent to the next (:func:`_on_pattern`, :class:`FixedPattern`), so the place of each
+    block entry in the assembled matrix is found once, by assembling entry numbers instead
+    of values, and later matrices are one gather.  A block with another pattern (contact
+    changes K's) is assembled by ``sp.bmat`` and the structure is taken anew.
+    """
+
+    def __init__(self):
+        self._patterns = None
+
+    def _same(self, blocks):
+        if self._patterns is None:
+            return False
+        return all(M.shape == s and (M.indptr is p or np.array_equal(M.indptr, p))
+                   and (M.indices is i or np.array_equal(M.indices, i))
+                   for M, (s, p, i) in zip(blocks, self._patterns))
+
+    def assemble(self, blocks):
+        """``[[blocks[0], blocks[1]], [blocks[2], blocks[3]]]`` as csc; blocks csr, canonical."""
+        blocks = [sp.csr_matrix(M) for M in blocks]
+        for M in blocks:
+            M.sort_indices()
+        if not self._same(blocks):
+            marks, start = [], 1
+            for M in blocks:
+                marks.append(sp.csr_matrix((np.arange(start, start + M.nnz, dtype=float), M.indices, M.indptr),
+                                           shape=M.shape))
+                start += M.nnz
+            S = sp.bmat([marks[:2], marks[2:]], format="csc")
+            self._order = S.data.astype(np.int64) - 1
+            self._indices, self._indptr, self._shape = S.indices, S.indptr, S.shape
+            self._patterns = [(M.shape, M.indptr, M.indices) for M in blocks]
+        data = np.concatenate([M.data for M in blocks])[self._order]
+        return sp.csc_matrix((data, self._indices, self._indptr), shape=self._shape)
+
+
 def _index_maps(mech):
-    """The coupled blocks' sparsity maps (free-dof mask; B's rows and columns; C's rows), made
-    once per mechanics: they depend on the mesh alone."""
+    """The coupled blocks' sparsity maps (free-dof mask; B's structure at the quadrature
+    points; C's; the block assembly), made once per mechanics: they depend on the mesh alone."""
     if mech._coupled_index is None:
         nel, nqp, nvec = mech.nel, mech.nqp, mech.gdofs.shape[1]
-        mech._coupled_index = (sp.diags(mech.free.astype(float)),
-                               np.repeat(mech.gdofs[:, None, :], nqp, axis=1).ravel(),
-                               np.repeat(np.arange(nel * nqp), nvec), np.repeat(np.arange(nel), nvec))
+        n, m = mech.ndofs, nel
+        Bq = FixedPattern(np.repeat(mech.gdofs[:, None, :], nqp, axis=1).ravel(),
+                          np.repeat(np.arange(nel * nqp), nvec), (n, nel * nqp))
+        C = FixedPattern(np.repeat(np.arange(nel), nvec), mech.gdofs.ravel(), (m, n))
+        mech._coupled_index = (sp.diags(mech.free.astype(float)), Bq, C, BlockPattern())
     return mech._coupled_index
 
 
@@ -164,10 +234,10 @@ def coupled_tangent(mech, transfer: PointValues, balance, T, x):
     ``T`` is the temperature as :meth:`GelMechanics.residual` takes it, ``balance`` the
     step's :class:`splitgel.coupling.ports.CellBalance`.
     """
-    n, m = mech.ndofs, mech.nel
+    n = mech.ndofs
     nel, nqp = mech.nel, mech.nqp
     dt = float(balance.dt)
-    keep, rows, cols, crow = _index_maps(mech)
+    keep, Bq_pattern, C_pattern, blocks = _index_maps(mech)
     u, mu = x[:n], x[n:]
     mu_q = transfer.values(mu)
     mech._config = u
@@ -175,18 +245,18 @@ def coupled_tangent(mech, transfer: PointValues, balance, T, x):
     dV = mech.volume_derivative(u)  # (nel, nqp, nvec)
     _, _, scale = mech._fields(mu_q, T)
     bq = -dV * np.broadcast_to(scale, (nel, nqp))[:, :, None]
-    Bq = sp.csr_matrix((bq.ravel(), (rows, cols)), shape=(n, nel * nqp))
+    Bq = Bq_pattern.matrix(bq)
     jac = transfer.jacobian(mu)
 
     def structure():  # every entry the product can have: a product of the stored patterns' ones
         return keep @ (_ones(Bq) @ _ones(jac))
     B = _on_pattern(keep @ (Bq @ jac), mech._coupled_pattern.setdefault(type(transfer).__name__, {}), structure)
     dJp = dV.sum(axis=1) / mech.dx.sum(axis=1)[:, None]  # d(cell mean of J')/du_e
-    C = sp.csr_matrix((dJp.ravel(), (crow, mech.gdofs.ravel())), shape=(m, n))
+    C = C_pattern.matrix(dJp)
     C.data *= mech.free[C.indices]  # the constrained columns out, on C's own (fixed) pattern
     A = _on_pattern(balance.jacobian(mech.transport_fields(u), mu), mech._coupled_pattern.setdefault("A", {}),
                     lambda: _cell_stencil(mech.mesh))
-    return sp.bmat([[K, B], [_scale_rows(C, -dt * balance.storage), -dt * A]], format="csc")
+    return blocks.assemble([K, B, _scale_rows(C, -dt * balance.storage), -dt * A])
 
 
 def _new_cache(mech):
