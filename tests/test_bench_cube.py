@@ -34,7 +34,8 @@ def test_finished_sizes_are_kept_and_not_run_again(tmp_path, monkeypatch):
             return {"failed": "exit 1: simulated"}
         return {"dofs": bench.dofs(order, n), "solver": "superlu", "wall_per_step_s": 1e-4 * bench.dofs(order, n),
                 "solve_per_step_s": 0.0, "assembly_per_step_s": 0.0, "linear_solves_per_step": 1.0,
-                "krylov_per_solve": 0.0, "peak_rss_MB": 1.0}
+                "krylov_per_solve": 0.0, "peak_rss_MB": 1.0, "steps": 5, "wall_s": 1.0, "assembly_s": 0.5,
+                "factorizations": 1}
     monkeypatch.setattr(bench, "_run_isolated", fake)
     first = bench.run(tmp_path, quick=True)
     assert len(calls) == len(bench.QUICK) and not first.passed
@@ -42,3 +43,20 @@ def test_finished_sizes_are_kept_and_not_run_again(tmp_path, monkeypatch):
     second = bench.run(tmp_path, quick=True)
     assert calls == [(1, 8)]  # only the failed size again
     assert [r["dofs"] for r in second.rows] == [r["dofs"] for r in first.rows]
+
+
+def test_a_whole_run_is_judged_against_its_goals():
+    row = {"order": 2, "cells": 8, "solver": "superlu", "steps": 208, "wall_s": 55.0, "assembly_s": 11.9,
+           "linear_solves_per_step": 7.6, "factorizations": 14, "peak_rss_MB": 760.0}
+    text = bench.whole_run(row)
+    assert "wall 55.0 s (goal 60 s: met)" in text
+    assert "assembly 11.9 s (goal 10 s: not met)" in text
+    assert "7.6 (goal 6: not met) linear solves per step" in text
+    assert "goal" not in bench.whole_run({**row, "cells": 3})  # no goals for other sizes
+
+
+def test_a_whole_run_to_equilibrium_adds_up():
+    row = bench.one(2, 2, 0)
+    assert row["steps"] > 20  # the run went on past any fixed count, to equilibrium
+    assert row["wall_s"] >= row["wall_per_step_s"] * row["steps"]
+    assert row["assembly_s"] == pytest.approx(row["assembly_per_step_s"] * row["steps"])

@@ -16,7 +16,11 @@ stated against the measured numbers; the case passes when every run completes it
 The first steps are not a run's mean: how many fresh factorisations they need depends on
 how each mesh meets the bath's jump (measured with PARDISO: 22 in the first 10 steps of
 8^3 Q2, 2 of 12^3), so the per-step figures and their slope are rough.  Whole runs to
-equilibrium (8^3 and 16^3 Q2) are in docs/accuracy.md.
+equilibrium (8^3 and 16^3 Q2; 3^3 in the quick version) are rows of their own, with their
+whole wall time (set-up included), assembly and solve times, and the summary states them
+against issue 10's goals (:data:`GOALS`: 8^3 Q2 in 60 s with at most 10 s of assembly and 6
+linear solves per step; 16^3 Q2 in 15 min).  They are left out of the slope.  A whole run
+that does not reach equilibrium is a failed row.
 
 Each finished size is written to ``bench_cube_transient_rows.jsonl`` at once, and a run
 started again on the same folder skips the sizes done: run the module as a script
@@ -44,9 +48,14 @@ DESCRIPTION = ("cost of a transient method-1 cube step against mesh size (Q1, Q2
 ROOT = Path(__file__).resolve().parent.parent
 #: address-space limit of each run's process (bytes)
 MEMORY_LIMIT = 16 * 1024 ** 3
-#: (order, cells per edge of the eighth, steps to run): 44^3 Q1 is the mesh of 273k unknowns
-FULL = [(2, 4, 10), (2, 8, 10), (2, 12, 10), (2, 16, 10), (1, 8, 10), (1, 16, 10), (1, 32, 10), (1, 44, 3)]
-QUICK = [(2, 2, 4), (2, 4, 4), (1, 4, 4), (1, 8, 4)]
+#: (order, cells per edge of the eighth, steps to run; 0: to equilibrium): 44^3 Q1 is the mesh
+#: of 273k unknowns; the whole runs of 8^3 and 16^3 Q2 are those of the goals
+FULL = [(2, 4, 10), (2, 8, 10), (2, 12, 10), (2, 16, 10), (1, 8, 10), (1, 16, 10), (1, 32, 10), (1, 44, 3),
+        (2, 8, 0), (2, 16, 0)]
+QUICK = [(2, 2, 4), (2, 4, 4), (1, 4, 4), (1, 8, 4), (2, 3, 0)]
+#: issue 10's goals for the whole runs, (order, cells): wall time to equilibrium (s), mechanics
+#: assembly in the run (s), linear solves per step; None: not a goal
+GOALS = {(2, 8): (60.0, 10.0, 6.0), (2, 16): (900.0, None, None)}
 #: the slope is fitted from this many unknowns on (the shipped 8^3 Q2 mesh)
 SLOPE_FROM = 14000
 
@@ -57,7 +66,7 @@ def dofs(order: int, n: int) -> int:
 
 
 def one(order: int, n: int, steps: int) -> dict:
-    """Run the first ``steps`` steps in this process: the row of the report."""
+    """Run the first ``steps`` steps in this process (0: to equilibrium): the row of the report."""
     import time
 
     import splitgel
@@ -73,12 +82,14 @@ def one(order: int, n: int, steps: int) -> dict:
         for _, state in gen:
             if first is None:
                 first = time.perf_counter()  # set-up done: the initial state is out
-            if state.step >= steps:
+            if steps and state.step >= steps:
                 break
         gen.close()
         wall = time.perf_counter() - first
         setup = first - t0
         summary = json.loads((out / "summary.json").read_text())
+    if not steps and summary.get("status") != "ok":
+        raise RuntimeError(f"the run to equilibrium did not finish: {summary.get('message')}")
     t = summary["totals"]
     k = max(int(state.step), 1)
     solves = max(int(t.get("linear_solves", 0)), 1)
@@ -87,7 +98,8 @@ def one(order: int, n: int, steps: int) -> dict:
     return {"order": order, "cells": n, "dofs": int(choice.get("dofs", dofs(order, n))), "steps": k,
             "solver": choice.get("solver", ""), "reason": choice.get("reason", ""),
             "coupled_steps": int(t.get("coupled_steps", 0)), "coupled_fallbacks": int(t.get("coupled_fallbacks", 0)),
-            "setup_s": setup,
+            "setup_s": setup, "wall_s": setup + wall,
+            "assembly_s": phases["mechanics assembly"] * k, "solve_s": phases["mechanics solve"] * k,
             "wall_per_step_s": wall / k, "transport_per_step_s": phases["transport"],
             "assembly_per_step_s": phases["mechanics assembly"], "solve_per_step_s": phases["mechanics solve"],
             "other_per_step_s": wall / k - sum(phases.values()),
@@ -102,6 +114,20 @@ def _run_isolated(order, n, steps):
     from bench_scaling import run_isolated
 
     return run_isolated(__file__, [order, n, steps], MEMORY_LIMIT)
+
+
+def whole_run(row) -> str:
+    """One sentence on a run to equilibrium, against its goals (:data:`GOALS`) where it has them."""
+    wall, assembly, solves = GOALS.get((row["order"], row["cells"]), (None, None, None))
+
+    def vs(value, goal, unit=""):
+        if goal is None:
+            return f"{value:.1f}{unit}"
+        return f"{value:.1f}{unit} (goal {goal:g}{unit}: {'met' if value <= goal else 'not met'})"
+    return (f"Q{row['order']} {row['cells']}^3 to equilibrium with {row['solver']}: {row['steps']} steps, "
+            f"wall {vs(row['wall_s'], wall, ' s')}, assembly {vs(row['assembly_s'], assembly, ' s')}, "
+            f"{vs(row['linear_solves_per_step'], solves)} linear solves per step, "
+            f"{row['factorizations']} factorisations, {row['peak_rss_MB']:.0f} MB.")
 
 
 def slope(rows) -> float:
@@ -119,7 +145,11 @@ def _figure(rows, path):
     fig = Figure(figsize=(6.4, 4.4))
     ax = fig.add_subplot()
     for order, marker in ((1, "s"), (2, "o")):
-        series = sorted((r for r in rows if r["order"] == order), key=lambda r: r["dofs"])
+        series = sorted((r for r in rows if r["order"] == order and r["planned_steps"]), key=lambda r: r["dofs"])
+        whole = [r for r in rows if r["order"] == order and not r["planned_steps"]]
+        if whole:
+            ax.loglog([r["dofs"] for r in whole], [r["wall_per_step_s"] for r in whole], marker=marker,
+                      ls="none", mfc="none", label=f"Q{order} to equilibrium")
         if not series:
             continue
         big = [r for r in series if r["dofs"] >= SLOPE_FROM]
@@ -130,7 +160,7 @@ def _figure(rows, path):
                         textcoords="offset points")
     ax.set_xlabel("displacement unknowns")
     ax.set_ylabel("wall time per step (s)")
-    ax.set_title("method-1 cube, first steps")
+    ax.set_title("method-1 cube, first steps (whole runs open)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     fig.tight_layout()
@@ -171,7 +201,7 @@ def run(out: Path, quick: bool = False):
     ok = [r for r in rows if r["failed"] == ""]
     parts = []
     for order in (1, 2):
-        series = sorted((r for r in ok if r["order"] == order), key=lambda r: r["dofs"])
+        series = sorted((r for r in ok if r["order"] == order and r["planned_steps"]), key=lambda r: r["dofs"])
         if not series:
             continue
         big = [r for r in series if r["dofs"] >= SLOPE_FROM]
@@ -180,14 +210,16 @@ def run(out: Path, quick: bool = False):
             f"(solve {r['solve_per_step_s']:.2f}, assembly {r['assembly_per_step_s']:.2f}, "
             f"{r['linear_solves_per_step']:.1f} solves, {r['krylov_per_solve']:.1f} Krylov/solve, "
             f"{r['peak_rss_MB']:.0f} MB)" for r in series))
-    goal = [r for r in ok if r["order"] == 2 and r["cells"] == 16]
+    goal = [r for r in ok if r["order"] == 2 and r["cells"] == 16 and r["planned_steps"]]
     goals = ""
     if goal:
         g = goal[0]
         goals = (f" 16^3 Q2: {g['wall_per_step_s']:.2f} s per step (goal 6), {g['peak_rss_MB'] / 1024:.1f} GB "
                  f"(goal 6).")
+    goals += "".join(" " + whole_run(r) for r in ok if not r["planned_steps"])
     failed = "; ".join(f"Q{r['order']} {r['cells']}^3: {r['failed']}" for r in rows if r["failed"])
-    summary = ("First steps of cube_method1 at the defaults (10; 3 at 44^3 Q1). " + " | ".join(parts) + "." + goals
+    summary = ("cube_method1 at the defaults (uniform meshes), first steps (10; 3 at 44^3 Q1). " + " | ".join(parts)
+               + "." + goals
                + (f" Failed: {failed}." if failed else ""))
     figure = _figure(ok, Path(out) / "cost_per_step.png") if ok else None
     return Report(NAME, rows, summary, passed=not failed, extra_figures=[figure] if figure else [])
