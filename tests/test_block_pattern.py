@@ -59,3 +59,15 @@ def test_block_pattern_takes_a_changed_pattern_anew():
         blocks = [_random_block(rng, s, density) for s in shapes]
         got = assembler.assemble(blocks).toarray()
         assert np.array_equal(got, sp.bmat([blocks[:2], blocks[2:]]).toarray())
+
+
+def test_a_block_with_unsorted_indices_is_not_sorted_in_place():
+    # a block sharing its index arrays with its maker (the scatter's K) must keep them
+    indptr = np.array([0, 2, 3], dtype=np.int32)
+    indices = np.array([1, 0, 1], dtype=np.int32)  # row 0 unsorted
+    K = sp.csr_matrix((np.array([2.0, 1.0, 3.0]), indices, indptr), shape=(2, 2))
+    B, C, A = sp.csr_matrix(np.ones((2, 1))), sp.csr_matrix(np.ones((1, 2))), sp.csr_matrix(np.ones((1, 1)))
+    assert np.shares_memory(K.indices, indices)
+    got = BlockPattern().assemble([K, B, C, A]).toarray()
+    assert np.array_equal(indices, [1, 0, 1])
+    assert np.array_equal(got, sp.bmat([[K, B], [C, A]]).toarray())

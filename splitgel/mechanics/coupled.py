@@ -90,8 +90,9 @@ class FixedPattern:
     """A sparse matrix's CSR structure from entry coordinates given once; each call then
     sums its values into that structure (``np.bincount``), as the mechanics' scatter does.
 
-    ``sp.csr_matrix((v, (rows, cols)))`` sorts the coordinates at every call: 1.1 s of the
-    8^3 Q2 cube's 11 s of assembly went to that for coordinates that never change.
+    ``sp.csr_matrix((v, (rows, cols)))`` would sort coordinates that never change at every
+    call (with :class:`BlockPattern`, the 8^3 Q2 cube's 23 coupled tangents went from 4.6
+    to 3.7 s).
 
     Parameters
     ----------
@@ -118,7 +119,7 @@ class BlockPattern:
     """A 2x2 block matrix (csc) put together on a kept structure.
 
     ``sp.bmat`` builds the coordinates of every entry and sorts them at each call (1.7 s of
-    the 8^3 Q2 cube's coupled tangents).  The blocks' patterns do not change from one
+    the 8^3 Q2 cube's 4.6 s of coupled tangents).  The blocks' patterns do not change from one
     tangent to the next (:func:`_on_pattern`, :class:`FixedPattern`), so the place of each
     block entry in the assembled matrix is found once, by assembling entry numbers instead
     of values, and later matrices are one gather.  A block with another pattern (contact
@@ -137,9 +138,9 @@ class BlockPattern:
 
     def assemble(self, blocks):
         """``[[blocks[0], blocks[1]], [blocks[2], blocks[3]]]`` as csc; blocks csr, canonical."""
-        blocks = [sp.csr_matrix(M) for M in blocks]
-        for M in blocks:
-            M.sort_indices()
+        # sorted copies where needed: a block may share its index arrays with its maker (the
+        # scatter's K), which an in-place sort would corrupt
+        blocks = [M if M.has_sorted_indices else M.sorted_indices() for M in map(sp.csr_matrix, blocks)]
         if not self._same(blocks):
             marks, start = [], 1
             for M in blocks:
