@@ -151,6 +151,49 @@ def test_kept_pardiso_solves_reuses_its_analysis_and_repeats_its_bits(systems, T
     assert np.linalg.norm(lu2.solve(b) - ref2) <= 1e-10 * np.linalg.norm(ref2)
 
 
+def _resident_kib():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS"))
+
+
+@pytest.mark.skipif("pardiso" not in available_solvers(), reason="pypardiso not installed")
+def test_a_cleared_pardiso_cache_frees_its_factor_and_refactorises_to_the_same_bits():
+    """FactorCache.clear frees the PARDISO factor (phase 0: MKL's memory, which outlives the
+    dropped object), keeping the analysis; the next factorisation repeats the bits."""
+    from splitgel.mechanics.newton import FactorCache
+
+    m = _mech(n=6, order=2)
+    u = m.initial_guess()
+    K, b = m.tangent(u, 0.0, 283.0), -m.residual(u, 0.0, 283.0)[0]
+    cache = FactorCache(solvers.kept_factorizer("pardiso"))
+    cache.lu = cache.factorize(K)
+    lu, first = cache.lu, cache.lu.solve(b)
+    held = _resident_kib()
+    cache.clear()
+    assert cache.lu is None and _resident_kib() < held - 5_000  # the factor (tens of MB) is gone
+    cache.clear()  # nothing held: nothing to free
+    with pytest.raises(RuntimeError, match="replaced"):
+        lu.solve(b)  # a freed factor never solves
+    analyses = lu.handle.analyses
+    np.testing.assert_array_equal(cache.factorize(K).solve(b), first)
+    assert lu.handle.analyses == analyses  # the analysis was kept
+
+
+def test_a_cleared_cache_calls_its_factorisers_free():
+    from splitgel.mechanics.newton import FactorCache
+
+    freed = []
+
+    def factorize(K):
+        return object()
+    factorize.free = lambda: freed.append(True)
+    cache = FactorCache(factorize)
+    cache.lu = factorize(None)
+    cache.clear()
+    assert cache.lu is None and freed == [True]
+    FactorCache(solvers.SymmetricLU).clear()  # no free: nothing to do
+
+
 @pytest.mark.skipif("pardiso" not in available_solvers(), reason="pypardiso not installed")
 def test_kept_pardiso_repeats_its_bits():
     """Factorisations of one matrix in fresh handles give the same bits (conditional

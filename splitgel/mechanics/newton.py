@@ -120,7 +120,12 @@ class FactorCache:
         self.lu = None
 
     def clear(self):
+        """Drop the kept factorisation and free its memory (``factorize.free``, where the
+        factoriser has one: PARDISO's factor lives in MKL's memory, not in the object)."""
         self.lu = None
+        free = getattr(self.factorize, "free", None)
+        if free is not None:
+            free()
 
 
 def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_halvings=12, cache=None,

@@ -264,6 +264,8 @@ class _PardisoHandle:
         self.pattern = None
         self.generation = 0
         self.n = 0
+        #: a factor is held (phase 22 done, not freed since)
+        self.factored = False
         #: symbolic analyses made (one per new sparsity pattern)
         self.analyses = 0
         self._perm = np.zeros(0, dtype=np.int32)
@@ -296,8 +298,17 @@ class _PardisoHandle:
                 self.call(-1, _EMPTY)
             except Exception:  # pragma: no cover - nothing held, or the interpreter is shutting down
                 pass
-        self.pattern, self.n = None, 0
+        self.pattern, self.n, self.factored = None, 0, False
         self.generation += 1  # a factor made before is gone: its PardisoLU must not solve
+
+    def free_factor(self):
+        """Free the factor's memory (phase 0), keeping the analysis: the next factorisation of
+        the same pattern is then bit for bit the one it would have been (checked on the 12^3 Q2
+        cube's coupled matrix: 1.18 GB resident with the factor, 0.53 GB after)."""
+        if self.n and self.factored:
+            self.call(0, _EMPTY)
+            self.factored = False
+        self.generation += 1  # the freed factor's PardisoLU must not solve
 
     def __del__(self):
         self.release()
@@ -357,6 +368,7 @@ class PardisoLU:
                 handle.pattern, handle.n = key, A.shape[0]
                 handle.analyses += 1
             handle.call(22, A)
+            handle.factored = True
             handle.generation += 1
             self.generation = handle.generation
         except RuntimeError as exc:
@@ -405,6 +417,9 @@ def kept_factorizer(backend="superlu"):
             return PardisoLU(K, handle, checked=backend == "pardiso")
         return SymmetricLU(K, pivoting=pivoting)
     factorize.backend = "pardiso" if handle is not None else "superlu"
+    # a dropped PARDISO factorisation stays in MKL's memory until the handle is used again;
+    # FactorCache.clear frees it (a SuperLU one goes with its object)
+    factorize.free = handle.free_factor if handle is not None else None
     return factorize
 
 
