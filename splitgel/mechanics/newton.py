@@ -236,13 +236,16 @@ def newton(residual, tangent, solve, u, free, r_tol, du_tol, maxiter=25, max_hal
             fresh_needed = True
             continue
         it += 1
+        if cache is not None:
+            # the stale factor's memory (PARDISO's too) is given back before the tangent's
+            # temporaries and the new factor need theirs: the peak holds one factor, not two
+            cache.clear()
         t0 = time.perf_counter()
         K = tangent(u)
         t1 = time.perf_counter()
         res.linear_solves += 1
         try:
             if cache is not None:
-                cache.lu = None
                 cache.lu = cache.factorize(K)
                 res.factorizations += 1
                 du = cache.lu.solve(-r)
