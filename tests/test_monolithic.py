@@ -231,3 +231,42 @@ def test_a_scene_from_before_time_coupling_runs_and_resumes_as_it_did():
     assert any(d.startswith("time.coupling") for d in scene_differences(old, given))
     split = load_scene(M1, ['time.coupling="fixed-stress"'])
     assert scene_differences(old, split) == []
+
+
+def test_a_fall_back_step_holds_one_factorisation_at_a_time(monkeypatch):
+    """When the coupled Newton fails and the split takes the step, the kept coupled
+    factorisation is dropped before the split's drained one is made, and the drained one after
+    the step: two held together made the run's peak memory (PARDISO, 12^3 and 16^3 Q2)."""
+    from splitgel.coupling.driver import StepFailed
+
+    scene = load_scene(M1, ["mesh.cells=[2,2,2]", *SETS[1:]])
+    tr = TransientRun(scene)
+    split, mech = tr.split, tr.split.mech
+    state = tr.initial_state()
+    state, _ = split.step(state, 1e-6)  # a first step: the coupled factorisation is kept
+    state, _ = split.step(state, 2e-6)
+    assert mech._coupled_cache is not None and mech._coupled_cache.lu is not None
+    order = []
+
+    def failing(*args, **kw):
+        raise StepFailed("simulated", {})
+
+    forget, fixed_stress = mech.forget_factorizations, split._fixed_stress
+
+    def forget_spy(*args, **kw):
+        order.append("forget")
+        return forget(*args, **kw)
+
+    def fixed_stress_spy(*args, **kw):
+        # the coupled factorisation is gone while the split solves
+        assert mech._coupled_cache.lu is None
+        order.append("split")
+        return fixed_stress(*args, **kw)
+
+    monkeypatch.setattr(split, "_monolithic", failing)
+    monkeypatch.setattr(mech, "forget_factorizations", forget_spy)
+    monkeypatch.setattr(split, "_fixed_stress", fixed_stress_spy)
+    state, _ = split.step(state, 4e-6)
+    assert order[-3:] == ["forget", "split", "forget"]
+    assert state.totals["coupled_fallbacks"] >= 1
+    assert mech._factors is None or mech._factors.lu is None  # the drained one is not kept either

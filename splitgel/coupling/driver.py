@@ -651,7 +651,12 @@ class OperatorSplit:
                     # reconstruction (not smooth while the field is still uniform, right after the jump)
                     log.debug("t=%.6g: coupled Newton failed (%s); fixed-stress iterations instead", state.t, fail)
                     totals["coupled_fallbacks"] = totals.get("coupled_fallbacks", 0) + 1
+                    # one factorisation held at a time: the split's drained one beside the kept
+                    # coupled one made the run's peak memory (12^3 Q2 with PARDISO: 2.79 GB in the
+                    # fall-back step against 2.2 GB in the rest of the run)
+                    self.mech.forget_factorizations()
                     u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
+                    self.mech.forget_factorizations()
             else:
                 u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
         else:
