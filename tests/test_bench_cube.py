@@ -53,6 +53,8 @@ def test_a_whole_run_is_judged_against_its_goals():
     assert "assembly 11.9 s (goal 10 s: not met)" in text
     assert "7.6 (goal 6: not met) linear solves per step" in text
     assert "goal" not in bench.whole_run({**row, "cells": 3})  # no goals for other sizes
+    assert text.count("Why:") == 2  # the missed ones say why
+    assert "Why:" not in bench.whole_run({**row, "assembly_s": 9.0, "linear_solves_per_step": 5.0})
 
 
 def test_a_whole_run_to_equilibrium_adds_up():

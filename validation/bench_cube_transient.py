@@ -56,6 +56,18 @@ QUICK = [(2, 2, 4), (2, 4, 4), (1, 4, 4), (1, 8, 4), (2, 3, 0)]
 #: issue 10's goals for the whole runs, (order, cells): wall time to equilibrium (s), mechanics
 #: assembly in the run (s), linear solves per step; None: not a goal
 GOALS = {(2, 8): (60.0, 10.0, 6.0), (2, 16): (900.0, None, None)}
+#: the largest cost slope per step of the goals, and why a missed goal is missed (measured,
+#: docs/accuracy.md "What it costs"; the report states these beside the numbers)
+SLOPE_GOAL = 1.2
+WHY_MISSED = {
+    "slope": ("the coupled step's direct factorisation grows faster than the unknowns in 3-D (nested "
+              "dissection: work about n^2, fill about n^(4/3)), and AMG-Krylov, which would scale, is slower "
+              "than a direct solve up to these sizes and has no preconditioner for the coupled (u, mu) matrix"),
+    "assembly": ("about 6 residual evaluations per step at about 5 ms each (8^3 Q2), batched numpy kernels near "
+                 "memory speed: fewer evaluations, not faster kernels, would close it"),
+    "solves": ("SuperLU refreshes its kept factorisation less often (contraction 0.7): a factorisation costs "
+               "135-166 back-substitutions, so more solves take less time (at 0.3: 5.3 per step, 17 % slower)"),
+}
 #: the slope is fitted from this many unknowns on (the shipped 8^3 Q2 mesh)
 SLOPE_FROM = 14000
 
@@ -124,10 +136,14 @@ def whole_run(row) -> str:
         if goal is None:
             return f"{value:.1f}{unit}"
         return f"{value:.1f}{unit} (goal {goal:g}{unit}: {'met' if value <= goal else 'not met'})"
+    why = [WHY_MISSED[k] for k, value, goal in (("assembly", row["assembly_s"], assembly),
+                                                  ("solves", row["linear_solves_per_step"], solves))
+           if goal is not None and value > goal and (k != "solves" or row["solver"] == "superlu")]
     return (f"Q{row['order']} {row['cells']}^3 to equilibrium with {row['solver']}: {row['steps']} steps, "
             f"wall {vs(row['wall_s'], wall, ' s')}, assembly {vs(row['assembly_s'], assembly, ' s')}, "
             f"{vs(row['linear_solves_per_step'], solves)} linear solves per step, "
-            f"{row['factorizations']} factorisations, {row['peak_rss_MB']:.0f} MB.")
+            f"{row['factorizations']} factorisations, {row['peak_rss_MB']:.0f} MB."
+            + "".join(f" Why: {w}." for w in why))
 
 
 def slope(rows) -> float:
@@ -205,7 +221,10 @@ def run(out: Path, quick: bool = False):
         if not series:
             continue
         big = [r for r in series if r["dofs"] >= SLOPE_FROM]
-        parts.append(f"Q{order}: slope {slope(big):.2f} from {SLOPE_FROM} unknowns; " + ", ".join(
+        k = slope(big)
+        verdict = "" if not np.isfinite(k) else (f" (goal {SLOPE_GOAL:g}: met)" if k <= SLOPE_GOAL else
+                                                  f" (goal {SLOPE_GOAL:g}: not met; why: {WHY_MISSED['slope']})")
+        parts.append(f"Q{order}: slope {k:.2f} from {SLOPE_FROM} unknowns{verdict}; " + ", ".join(
             f"{r['cells']}^3 {r['dofs']} dofs {r['solver']} {r['wall_per_step_s']:.2f} s/step "
             f"(solve {r['solve_per_step_s']:.2f}, assembly {r['assembly_per_step_s']:.2f}, "
             f"{r['linear_solves_per_step']:.1f} solves, {r['krylov_per_solve']:.1f} Krylov/solve, "
