@@ -306,8 +306,12 @@ class _PardisoHandle:
         the same pattern is then bit for bit the one it would have been (checked on the 12^3 Q2
         cube's coupled matrix: 1.18 GB resident with the factor, 0.53 GB after)."""
         if self.n and self.factored:
-            self.call(0, _EMPTY)
-            self.factored = False
+            try:
+                self.call(0, _EMPTY)
+                self.factored = False
+            except RuntimeError as exc:  # never seen; the whole instance goes then
+                log.info("pardiso: freeing the factor failed (%s); releasing the instance", exc)
+                self.release()
         self.generation += 1  # the freed factor's PardisoLU must not solve
 
     def __del__(self):
