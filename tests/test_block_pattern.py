@@ -1,11 +1,12 @@
-"""The coupled tangent's kept structures against scipy's own assembly (coupled.FixedPattern,
+"""The coupled tangent's kept structures against scipy's own assembly (assembly.CoordinatePattern,
 coupled.BlockPattern): the same matrices entry for entry, explicit zeros kept, and a new
 block pattern taken as it comes."""
 
 import numpy as np
 import scipy.sparse as sp
 
-from splitgel.mechanics.coupled import BlockPattern, FixedPattern
+from splitgel.mechanics.assembly import CoordinatePattern
+from splitgel.mechanics.coupled import BlockPattern
 
 
 def _random_block(rng, shape, density, explicit_zeros=0):
@@ -18,7 +19,7 @@ def _random_block(rng, shape, density, explicit_zeros=0):
 def test_fixed_pattern_sums_duplicates_like_coo():
     rng = np.random.default_rng(1)
     rows, cols = rng.integers(0, 7, 60), rng.integers(0, 5, 60)  # many duplicates
-    pattern = FixedPattern(rows, cols, (7, 5))
+    pattern = CoordinatePattern(rows, cols, (7, 5))
     for _ in range(2):
         v = rng.standard_normal(60)
         M = pattern.matrix(v)

@@ -111,7 +111,7 @@ def one(order: int, n: int, steps: int) -> dict:
             "solver": choice.get("solver", ""), "reason": choice.get("reason", ""),
             "coupled_steps": int(t.get("coupled_steps", 0)), "coupled_fallbacks": int(t.get("coupled_fallbacks", 0)),
             "setup_s": setup, "wall_s": setup + wall,
-            "assembly_s": phases["mechanics assembly"] * k, "solve_s": phases["mechanics solve"] * k,
+            "assembly_s": float(t.get("mechanics assembly", 0.0)), "solve_s": float(t.get("mechanics solve", 0.0)),
             "wall_per_step_s": wall / k, "transport_per_step_s": phases["transport"],
             "assembly_per_step_s": phases["mechanics assembly"], "solve_per_step_s": phases["mechanics solve"],
             "other_per_step_s": wall / k - sum(phases.values()),

@@ -15,8 +15,8 @@ the mesh (its uniform values go up and down by 0.1 %) and is listed, not judged.
 
 Listed, not judged: B's t99.  B sits on a bath edge, makes 87 % of its change by tbar 0.2
 and then creeps, so its 99 % crossing amplifies a stretch error about 50 times (measured:
--2.2 % in time is 0.05 % of B's change); it converges at order about 1.5 and is -2.2 % off
-on the shipped mesh (docs/accuracy.md, "The cubes' mesh").  B's t50 and t90, C's t50 and
+-2.2 % in time is 0.05 % of B's change); it converges at order about 1.8 and is -1.5 % off
+on the shipped mesh, -1.05 % on a graded 16^3 (docs/accuracy.md, "The cubes' mesh").  B's t50 and t90, C's t50 and
 A's tend to 0 (bath points) and are not relative measures.
 
 ``--quick``: method 1 only, on the ladder 3, 4, 6 against a graded 6^3, judged at 5 %

@@ -11,6 +11,37 @@ import numpy as np
 import scipy.sparse as sp
 
 
+class CoordinatePattern:
+    """A sparse matrix's CSR structure from entry coordinates given once; each call then sums
+    its values into that structure (one ``np.bincount``) instead of sorting the coordinates
+    again, as ``sp.csr_matrix((v, (rows, cols)))`` would.
+
+    Parameters
+    ----------
+    rows, cols : ndarray of int
+        The entries' coordinates (duplicates are summed).
+    shape : (int, int)
+    """
+
+    def __init__(self, rows, cols, shape):
+        keys = np.asarray(rows, np.int64).ravel() * shape[1] + np.asarray(cols, np.int64).ravel()
+        unique, self._map = np.unique(keys, return_inverse=True)
+        self._map = self._map.ravel()
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.urow, ucol = np.divmod(unique, self.shape[1])
+        self.indices = ucol.astype(np.int32)
+        self.indptr = np.searchsorted(self.urow, np.arange(self.shape[0] + 1)).astype(np.int32)
+        self.nnz = len(unique)
+
+    def data(self, values):
+        """The CSR data array: ``values`` (one per coordinate given) summed into place."""
+        return np.bincount(self._map, weights=np.ravel(values), minlength=self.nnz)
+
+    def matrix(self, values):
+        """The CSR matrix with ``values`` summed into place."""
+        return sp.csr_matrix((self.data(values), self.indices, self.indptr), shape=self.shape)
+
+
 class Scatter:
     """Global assembly for a fixed element-to-dof map.
 
@@ -28,16 +59,10 @@ class Scatter:
         self.gdofs = np.ascontiguousarray(gdofs)
         self.ndofs = int(ndofs)
         nel, nvec = gdofs.shape
-        rows = np.repeat(gdofs, nvec, axis=1).ravel()
-        cols = np.tile(gdofs, (1, nvec)).ravel()
-        keys = rows.astype(np.int64) * self.ndofs + cols
-        ukeys, self._map = np.unique(keys, return_inverse=True)
-        self._map = self._map.ravel()
-        urow, ucol = np.divmod(ukeys, self.ndofs)
-        self.indices = ucol.astype(np.int32)
-        self.indptr = np.searchsorted(urow, np.arange(self.ndofs + 1)).astype(np.int32)
-        self.nnz = len(ukeys)
-        self.set_constrained(constrained, urow, ucol)
+        pattern = CoordinatePattern(np.repeat(gdofs, nvec, axis=1), np.tile(gdofs, (1, nvec)),
+                                    (self.ndofs, self.ndofs))
+        self._map, self.indices, self.indptr, self.nnz = pattern._map, pattern.indices, pattern.indptr, pattern.nnz
+        self.set_constrained(constrained, pattern.urow, pattern.indices)
 
     @classmethod
     def from_nodes(cls, node_dofs, nnodes, dim, constrained=()):

@@ -44,6 +44,7 @@ from typing import Protocol
 import numpy as np
 import scipy.sparse as sp
 
+from .assembly import CoordinatePattern
 from .newton import FactorCache, NewtonResult, newton
 from .solvers import kept_factorizer
 
@@ -86,43 +87,15 @@ class CellConstant:
         return self._P
 
 
-class FixedPattern:
-    """A sparse matrix's CSR structure from entry coordinates given once; each call then
-    sums its values into that structure (``np.bincount``), as the mechanics' scatter does.
-
-    ``sp.csr_matrix((v, (rows, cols)))`` would sort coordinates that never change at every
-    call (with :class:`BlockPattern`, the 8^3 Q2 cube's 23 coupled tangents went from 4.6
-    to 3.7 s).
-
-    Parameters
-    ----------
-    rows, cols : ndarray of int
-        The entries' coordinates (duplicates are summed).
-    shape : (int, int)
-    """
-
-    def __init__(self, rows, cols, shape):
-        keys = np.asarray(rows, np.int64) * shape[1] + np.asarray(cols, np.int64)
-        unique, self._map = np.unique(keys, return_inverse=True)
-        self.shape = shape
-        self.indices = (unique % shape[1]).astype(np.int32)
-        counts = np.bincount(unique // shape[1], minlength=shape[0])
-        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-
-    def matrix(self, values):
-        """The CSR matrix with ``values`` (one per coordinate given) summed into place."""
-        data = np.bincount(self._map, weights=np.ravel(values), minlength=self.indices.size)
-        return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)
-
-
 class BlockPattern:
     """A 2x2 block matrix (csc) put together on a kept structure.
 
     ``sp.bmat`` builds the coordinates of every entry and sorts them at each call (1.7 s of
-    the 8^3 Q2 cube's 4.6 s of coupled tangents).  The blocks' patterns do not change from one
-    tangent to the next (:func:`_on_pattern`, :class:`FixedPattern`), so the place of each
-    block entry in the assembled matrix is found once, by assembling entry numbers instead
-    of values, and later matrices are one gather.  A block with another pattern (contact
+    the 8^3 Q2 cube's 4.6 s of coupled tangents; with the kept coordinate patterns of B and C,
+    :class:`~splitgel.mechanics.assembly.CoordinatePattern`, they take 3.7 s).  The blocks'
+    patterns do not change from one tangent to the next (:func:`_on_pattern`), so the place
+    of each block entry in the assembled matrix is found once, by assembling entry numbers
+    instead of values, and later matrices are one gather.  A block with another pattern (contact
     changes K's) is assembled by ``sp.bmat`` and the structure is taken anew.
     """
 
@@ -161,9 +134,9 @@ def _index_maps(mech):
     if mech._coupled_index is None:
         nel, nqp, nvec = mech.nel, mech.nqp, mech.gdofs.shape[1]
         n, m = mech.ndofs, nel
-        Bq = FixedPattern(np.repeat(mech.gdofs[:, None, :], nqp, axis=1).ravel(),
-                          np.repeat(np.arange(nel * nqp), nvec), (n, nel * nqp))
-        C = FixedPattern(np.repeat(np.arange(nel), nvec), mech.gdofs.ravel(), (m, n))
+        Bq = CoordinatePattern(np.repeat(mech.gdofs[:, None, :], nqp, axis=1).ravel(),
+                               np.repeat(np.arange(nel * nqp), nvec), (n, nel * nqp))
+        C = CoordinatePattern(np.repeat(np.arange(nel), nvec), mech.gdofs.ravel(), (m, n))
         mech._coupled_index = (sp.diags(mech.free.astype(float)), Bq, C, BlockPattern())
     return mech._coupled_index
 
