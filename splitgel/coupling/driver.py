@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import logging
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -106,6 +107,7 @@ class StepControl:
     rtol: float = _scene_default("time", "rtol")
     atol: float = _scene_default("time", "atol")
     atol_T: float = _scene_default("time", "atol_T")
+    viscosity: float = _scene_default("time", "viscosity")
     #: drop kept factorisations before every step that starts at a multiple of this (0: never);
     #: a runner sets its checkpoint interval, so that a resumed run repeats the original exactly
     refresh_every: int = 0
@@ -609,8 +611,16 @@ class OperatorSplit:
         original run had there)."""
         if state.kept is None or self.solvent is None or self._kept() is not None:
             return
-        balance = _Balance(self.solvent, float(state.kept["dt"]), state.fields["Jp"], None, self.control.tol)
-        self.mech.restore_factorization(state.kept, balance)
+        dt = float(state.kept["dt"])
+        balance = _Balance(self.solvent, dt, state.fields["Jp"], None, self.control.tol)
+        if self.control.viscosity > 0.0 and hasattr(self.mech, "viscous"):
+            # the tangent's dashpot depends on dt alone, not on where it is anchored
+            self.mech.viscous(state.u, self._dashpot_rate(dt))
+        try:
+            self.mech.restore_factorization(state.kept, balance)
+        finally:
+            if hasattr(self.mech, "viscous"):
+                self.mech.viscous(None)
 
     # -- one step ------------------------------------------------------------
     def step(self, state: CoupledState, dt: float):
@@ -628,39 +638,40 @@ class OperatorSplit:
         T_new = state.T
         # BDF2 on C dT/dt: implicit Euler over dt_eff from T^n + beta (T^n - T^{n-1})
         T_start = state.T if prev is None else state.T + coef.beta * (state.T - prev["T"])
-        t0 = time.perf_counter()
-        if self.heat is not None:
-            T_new, _ = self.heat.solve(coef.dt_eff, T_start, fields_n["J"], fields_n["Jp"],
-                                       fields_n["Cinv_p"])
-            self._check_finite({"T": T_new}, state, dt)
-        totals["transport"] += time.perf_counter() - t0
+        with self._dashpot(state, coef, prev):
+            t0 = time.perf_counter()
+            if self.heat is not None:
+                T_new, _ = self.heat.solve(coef.dt_eff, T_start, fields_n["J"], fields_n["Jp"],
+                                           fields_n["Cinv_p"])
+                self._check_finite({"T": T_new}, state, dt)
+            totals["transport"] += time.perf_counter() - t0
 
-        if self.solvent is not None:
-            # BDF2 on dJ'/dt: implicit Euler over dt_eff plus the history rate
-            # -beta (J'^n - J'^{n-1}) / dt_eff, constant over the step's iterations
-            history = None if prev is None else -coef.beta / coef.dt_eff * (fields_n["Jp"] - prev["Jp"])
-            # the ledger's per-cell error so far is stored now, so it never accumulates
-            carry = None if state.defect is None else state.defect / coef.dt_eff
-            rates = _plus(history, carry)
-            if self._monolithic_step():
-                try:
-                    start = {k: self._predicted(state, k, state.t + dt) for k in ("u", "mu")}
-                    u, mu, fields = self._monolithic(state, coef.dt_eff, T_new, totals, stats, rates, **start)
-                except StepFailed as fail:
-                    # the split shares the fixed point, and needs no derivative of the limited
-                    # reconstruction (not smooth while the field is still uniform, right after the jump)
-                    log.debug("t=%.6g: coupled Newton failed (%s); fixed-stress iterations instead", state.t, fail)
-                    totals["coupled_fallbacks"] = totals.get("coupled_fallbacks", 0) + 1
-                    # one factorisation held at a time: the split's drained one beside the kept
-                    # coupled one made the run's peak memory (12^3 Q2 with PARDISO: 2.79 GB in the
-                    # fall-back step against 2.2 GB in the rest of the run)
-                    self.mech.forget_factorizations()
+            if self.solvent is not None:
+                # BDF2 on dJ'/dt: implicit Euler over dt_eff plus the history rate
+                # -beta (J'^n - J'^{n-1}) / dt_eff, constant over the step's iterations
+                history = None if prev is None else -coef.beta / coef.dt_eff * (fields_n["Jp"] - prev["Jp"])
+                # the ledger's per-cell error so far is stored now, so it never accumulates
+                carry = None if state.defect is None else state.defect / coef.dt_eff
+                rates = _plus(history, carry)
+                if self._monolithic_step():
+                    try:
+                        start = {k: self._predicted(state, k, state.t + dt) for k in ("u", "mu")}
+                        u, mu, fields = self._monolithic(state, coef.dt_eff, T_new, totals, stats, rates, **start)
+                    except StepFailed as fail:
+                        # the split shares the fixed point, and needs no derivative of the limited
+                        # reconstruction (not smooth while the field is still uniform, right after the jump)
+                        log.debug("t=%.6g: coupled Newton failed (%s); fixed-stress iterations instead", state.t, fail)
+                        totals["coupled_fallbacks"] = totals.get("coupled_fallbacks", 0) + 1
+                        # one factorisation held at a time: the split's drained one beside the kept
+                        # coupled one made the run's peak memory (12^3 Q2 with PARDISO: 2.79 GB in the
+                        # fall-back step against 2.2 GB in the rest of the run)
+                        self.mech.forget_factorizations()
+                        u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
+                        self.mech.forget_factorizations()
+                else:
                     u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
-                    self.mech.forget_factorizations()
             else:
-                u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
-        else:
-            u, mu, fields, T_new = self._heat_driven(state, coef.dt_eff, T_new, totals, stats, T_start)
+                u, mu, fields, T_new = self._heat_driven(state, coef.dt_eff, T_new, totals, stats, T_start)
 
         content = state.content
         inflow_integral = state.inflow_integral
@@ -679,6 +690,37 @@ class OperatorSplit:
                       defect=defect, defect_step=defect_step, past_t=(state.t,) + state.past_t[:1],
                       past=past, q_last=q)
         return new, stats
+
+    @contextmanager
+    def _dashpot(self, state, coef, prev):
+        """The mechanics' viscous regularisation (``time.viscosity``) over one step's solves.
+
+        The dashpot's rate is the scheme's: ``(u - u_start) / dt_eff`` with ``u_start = u^n +
+        beta (u^n - u^{n-1})``, as the storage and heat terms; off outside the step, so that
+        the stability monitor and the static solves see the quasi-static mechanics.
+        """
+        on = self.control.viscosity > 0.0 and hasattr(self.mech, "viscous")
+        if on:
+            u_start = state.u if prev is None else state.u + coef.beta * (state.u - prev["u"])
+            self.mech.viscous(u_start, self._dashpot_rate(coef.dt_eff))
+        try:
+            yield
+        finally:
+            if on:
+                self.mech.viscous(None)
+
+    def _dashpot_rate(self, dt: float) -> float:
+        """``eta / max(dt, eta)``: a dashpot of time eta for steps longer than eta, a spring to the
+        step's start as stiff as the network for shorter ones.
+
+        A pure dashpot (``eta / dt``) freezes u in steps much shorter than eta, and then the
+        balance fixes mu instantly (mu becomes the algebraic variable): right after the bath's
+        jump mu then jumps by O(1) in every step, however small, and no error control can
+        follow (measured: the coarse holey film with eta = 1e-2 stopped at tbar 5e-7 with a
+        local error norm of 781 as dt fell to dt_min).  The spring's lag is one step's change.
+        """
+        eta = float(self.control.viscosity)
+        return eta / max(float(dt), eta)
 
     @staticmethod
     def _carry(state, D, coef):

@@ -189,6 +189,9 @@ class GelMechanics:
         self._coupled_pattern = {}
         #: the last displacement's (u, F, F') (see :meth:`kinematics`)
         self._kinematics = None
+        #: the viscous regularisation in force: (u_ref, c d) (see :meth:`viscous`), or None
+        self._viscous = None
+        self._viscous_weights = None
 
         # Unit-stress force scale: what 1 kT/nu of stress puts on the dofs.
         self.force_scale = float(np.linalg.norm(
@@ -335,6 +338,9 @@ class GelMechanics:
         r = self.scatter.vector(re)
         if self.contact is not None:
             r += self.contact.residual(u)
+        if self._viscous is not None:
+            u_ref, cd = self._viscous
+            r += cd * (u - u_ref)
         r[~self.free] = 0.0
         return r, None
 
@@ -347,6 +353,9 @@ class GelMechanics:
             # constrained rows and columns stay the identity's
             keep = sp.diags(self.free.astype(float))
             K = (K + keep @ self.contact.tangent(u) @ keep).tocsr()
+        if self._viscous is not None:
+            # every diagonal entry is in the pattern: setdiag keeps it (the coupled blocks' kept structures)
+            K.setdiag(K.diagonal() + self._viscous[1])
         return K
 
     def _element_tangents(self, F, mu, T, scale):
@@ -379,7 +388,43 @@ class GelMechanics:
         if self._admissible(F) is not None:
             return np.inf
         E = float(np.sum(law.energy(F, mu, T, self.gel) * scale * self.dx / self.J0))
+        if self._viscous is not None:
+            u_ref, cd = self._viscous
+            E += 0.5 * float(np.sum(cd * (u - u_ref) ** 2))
         return E + (self.contact.energy(u) if self.contact is not None else 0.0)
+
+    # -- viscous regularisation ---------------------------------------------------
+    def viscous_weights(self) -> np.ndarray:
+        """Per-dof weights ``d`` of the viscous regularisation (zero at constrained dofs).
+
+        The diagonal of the network's stiffness at the mesh state, ``Nv int |grad phi|^2 / J0``
+        with the F0 legs (the ``c0 I`` part of the law's tangent): a term ``(eta / dt) d (u - u_n)``
+        then relaxes a mode about as stiff as its own nodes' in a time ``eta``, whatever the mesh
+        size, and depends on the mesh alone (a resumed run rebuilds it bit for bit).
+        """
+        if self._viscous_weights is None:
+            c0 = self.gel.Nv * self.dx / self.J0  # (nel, nqp)
+            npairs = len(self.pairs)
+            D = np.zeros((self.nel, self.nqp, npairs, npairs))
+            for p, (_, K) in enumerate(self.pairs):
+                D[:, :, p, p] = c0 * self._f0q[K] ** 2
+            d = self.scatter.matrix(self.op.stiffness(D)).diagonal()
+            self._viscous_weights = np.where(self.free, d, 0.0)
+        return self._viscous_weights
+
+    def viscous(self, u_ref=None, rate=0.0):
+        """Switch the viscous regularisation on (``rate = eta / dt`` > 0) or off (``u_ref`` None).
+
+        On, the residual gains ``rate d (u - u_ref)`` (:meth:`viscous_weights`), the tangent
+        ``rate d`` on its diagonal and the energy ``rate/2 d (u - u_ref)^2``: an implicit step of
+        a Kelvin-Voigt dashpot in parallel with the gel.  It keeps the step's tangent regular
+        where the quasi-static one is singular (a snap through a fold, a bifurcation), at the
+        cost of a lag of order ``eta`` behind the quasi-static path.
+        """
+        if u_ref is None or rate <= 0.0:
+            self._viscous = None
+            return
+        self._viscous = (np.asarray(u_ref, float), float(rate) * self.viscous_weights())
 
     # -- solve ----------------------------------------------------------------------
     def forget_factorizations(self, keep_coupled=False):
