@@ -238,7 +238,8 @@ def mises_maps(run_dir, png, n=4):
 
 
 def shape_figure(holes_csv, png, t_pattern=None):
-    """Aspect ratios and orientations of the four holes (top face) against time."""
+    """Aspect ratios and orientations of the four holes (top face) against time (linear: the
+    slits form late, past tbar 30)."""
     import pandas as pd
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -250,9 +251,9 @@ def shape_figure(holes_csv, png, t_pattern=None):
     a1, a2 = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     names = ["(0,0)", "(3,0)", "(0,3)", "(3,3)"]
     for i, nm in enumerate(names):
-        a1.semilogx(h["tbar"], h[f"top{i}.aspect"], label=f"hole {nm} top")
-        a1.semilogx(h["tbar"], h[f"mid{i}.aspect"], ":", color=f"C{i}")
-        a2.semilogx(h["tbar"], h[f"top{i}.angle"], label=f"hole {nm}")
+        a1.plot(h["tbar"], h[f"top{i}.aspect"], label=f"hole {nm} top")
+        a1.plot(h["tbar"], h[f"mid{i}.aspect"], ":", color=f"C{i}")
+        a2.plot(h["tbar"], h[f"top{i}.angle"], label=f"hole {nm}")
     a1.axhline(1.5, color="k", lw=0.8, ls="--")
     for ax in (a1, a2):
         if t_pattern:

@@ -131,3 +131,28 @@ def test_coarse_scene_few_steps_keeps_the_symmetric_holes_alike(tmp_path):
     assert max(areas) - min(areas) < 1e-6 * areas[0]
     assert all(abs(s.aspect - 1.0) < 1e-6 for s in shapes)
     assert areas[0] < 8.0 * math.sin(2.0 * math.pi / 16.0) * (1.0 - 1e-3)   # the holes close
+
+
+def test_coarse_film_below_its_onset_forms_the_diamond_pattern(tmp_path):
+    """The coarse cell at 275 K (below its drained onset, 278.6 K) with the scene's dashpot
+    (``time.viscosity``): the quasi-static run stalled at tbar 31.9 (docs/holey_film.md); with
+    it the holes pass the snap and turn into mutually perpendicular slits, the diamond's
+    orientations ((0,0) and (3,3) along x, (3,0) and (0,3) along y) at both heights."""
+    import sys
+
+    import splitgel
+
+    sys.path.insert(0, str(ROOT / "studies"))
+    import fig13_holey_film as study
+
+    scene = splitgel.load_scene(study.SCENE, ['mesh.file="holey_film_coarse.msh"', "bath.T=275.0", "time.end=40.0",
+                                              "output.xdmf=false", "output.figures=false",
+                                              "stability.monitor=false"])
+    res = study.run_film(scene, tmp_path / "film")
+    assert res["status"] == "ok" and res["t_contact"] is None
+    assert res["t_pattern"] is not None and 36.0 < res["t_pattern"] < 40.0
+    f = res["final"]
+    for h in ("top", "mid"):
+        assert min(f[f"{h}{i}.aspect"] for i in range(4)) > 1.5
+        assert [f[f"{h}{i}.angle"] for i in range(4)] == pytest.approx([0.0, 90.0, 90.0, 0.0], abs=15.0)
+    assert splitgel.Run(tmp_path / "film").summary["mass_error"] < 1e-8

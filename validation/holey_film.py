@@ -33,6 +33,10 @@ ROOT = Path(__file__).resolve().parent.parent
 PAPER_T = 283.0
 #: the transients' end (the scene's): past about tbar 70 the shipped mesh's steps shrink near a fold
 T_END = 60.0
+#: a bath below each mesh's onset (coarse 278.64 K, shipped 281.79 K), and the runs' end there: the
+#: slits form at tbar 39-40 (docs/holey_film.md, "Through the snap")
+BELOW = {"coarse": 275.0, "medium": 279.0}
+T_END_BELOW = 45.0
 
 
 def _study():
@@ -68,6 +72,20 @@ def run(out, quick: bool = False):
             res["losses"] = splitgel.Run(work / f"film_{m}").summary.get("stability", {}).get("losses", [])
             res["mesh"] = m
             films.append(res)
+        # below each mesh's onset: the dashpot of the scene (time.viscosity) carries the run through
+        # the snap, and the slits must form, after the monitor's loss of stability
+        below = []
+        for m, T in [("coarse", BELOW["coarse"])] + ([] if quick else [("medium", BELOW["medium"])]):
+            import splitgel
+
+            scene = splitgel.load_scene(study.SCENE, [f'mesh.file="{study.MESHES[m]}"', "output.xdmf=false",
+                                                      "output.figures=false", f"bath.T={T}",
+                                                      f"time.end={T_END_BELOW}"])
+            res = study.run_film(scene, work / f"below_{m}")
+            losses = splitgel.Run(work / f"below_{m}").summary.get("stability", {}).get("losses", [])
+            res["first_loss"] = next(((x["from"], x["tbar"]) for x in losses if x["event"] == "loss"), None)
+            res["mesh"], res["T"] = m, T
+            below.append(res)
     best = onsets[-1]["onset"]
     for o in onsets:
         err = abs(o["onset"] - best) if (o["onset"] is not None and best is not None) else float("nan")
@@ -78,8 +96,14 @@ def run(out, quick: bool = False):
         rows.append({"series": "transient 283 K", "mesh": f["mesh"], "hexes": None, "T_c": None,
                      "error": float("nan"), "wall_time_s": f["wall_time_s"], "max_aspect": max(aspects),
                      "t_pattern": f["t_pattern"], "losses": len(f["losses"]), "t_end": f["t_end"]})
+    for f in below:
+        aspects = [v for k, v in f["final"].items() if k.endswith(".aspect")]
+        rows.append({"series": f"transient {f['T']:g} K (below T_c)", "mesh": f["mesh"], "hexes": None, "T_c": None,
+                     "error": float("nan"), "wall_time_s": f["wall_time_s"], "max_aspect": max(aspects),
+                     "min_aspect": min(aspects), "t_pattern": f["t_pattern"],
+                     "first_loss": None if f["first_loss"] is None else f["first_loss"][1], "t_end": f["t_end"]})
     for r in rows:
-        for k in ("max_aspect", "t_pattern", "losses", "t_end"):
+        for k in ("max_aspect", "min_aspect", "t_pattern", "first_loss", "losses", "t_end"):
             r.setdefault(k, None)
     tc = [o["onset"] for o in onsets]
     found = None not in tc
@@ -87,7 +111,9 @@ def run(out, quick: bool = False):
     rising = found and all(b > a for a, b in zip(tc, tc[1:]))
     converging = found and (len(tc) < 3 or abs(tc[2] - tc[1]) < abs(tc[1] - tc[0]))
     no_slits = all(f["t_pattern"] is None and not f["losses"] and f["status"] == "ok" for f in films)
-    passed = rising and converging and no_slits
+    slits = all(f["status"] == "ok" and f["t_pattern"] is not None and f["first_loss"] is not None
+                and f["first_loss"][1] <= f["t_pattern"] for f in below)
+    passed = rising and converging and no_slits and slits
     summary = ("Drained onset of the symmetric state (lowest eigenvalue of the drained tangent crossing zero "
                "on the static path 299 -> 275 K, no seed): " +
                ", ".join(f"{o['mesh']} ({o['hexes']} hexes) T_c = {o['T_c']:.2f} K in {o['wall_time_s']:.0f} s"
@@ -99,6 +125,16 @@ def run(out, quick: bool = False):
                         f"{max(v for k, v in f['final'].items() if k.endswith('.aspect')):.3f}, "
                         f"perpendicular slits: {_when(f['t_pattern'])}, "
                         f"stability losses: {len(f['losses'])}." for f in films) +
-               " Pass: an onset found on every mesh, rising with refinement and by less each time, and no slits "
-               f"and no loss of stability at {PAPER_T:g} K (the paper's pattern is not reproduced at Nv = 0.01).")
+               " " +
+               " ".join(f"Below T_c, {f['T']:g} K on the {f['mesh']} mesh (time.viscosity carries it through the "
+                        f"snap): the monitor's first loss in tbar {f['first_loss'][0]:.3g}-{f['first_loss'][1]:.3g}, "
+                        f"perpendicular slits {_when(f['t_pattern'])}, aspect ratios "
+                        f"{min(v for k, v in f['final'].items() if k.endswith('.aspect')):.2f}-"
+                        f"{max(v for k, v in f['final'].items() if k.endswith('.aspect')):.2f} at tbar "
+                        f"{f['t_end']:.3g}, {f['wall_time_s']:.0f} s." if f["first_loss"] is not None else
+                        f"Below T_c, {f['T']:g} K on the {f['mesh']} mesh: no loss of stability logged, "
+                        f"slits {_when(f['t_pattern'])}." for f in below) +
+               " Pass: an onset found on every mesh, rising with refinement and by less each time; no slits "
+               f"and no loss of stability at {PAPER_T:g} K on these meshes (their onsets lie below it); and "
+               "below the onset the slits form, after the monitor's first loss of stability.")
     return Report(NAME, rows, summary=summary, passed=passed)

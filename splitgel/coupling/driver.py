@@ -135,6 +135,15 @@ class StepStats:
     inflow: float | None = None
 
 
+#: the dashpot's rate (time.viscosity / dt) at most: its lag is then min(eta, DASHPOT_CAP dt).
+#: Uncapped, a dashpot freezes u in steps much shorter than eta, and the balance then fixes mu at
+#: once (mu becomes the algebraic variable): right after the bath's jump mu jumps by a share of
+#: about eta D / h^2 of it in every step, however small, and no error control can follow (the
+#: coarse holey film with eta = 1e-2 stopped at tbar 5e-7, local error norm 781, as dt fell to
+#: dt_min; the fine one with 1e-3 crept at dt 4e-10).  Capped, that share shrinks with the step.
+#: A cap of 1 was too weak for the shipped holey film's wall fold at 279 K (lambda_min -0.84,
+#: stalled at tbar 31.84); 100 passes it
+DASHPOT_CAP = 100.0
 #: atol = 0: the error control is relative down to this fraction of the change (t99) of mu or
 #: of the swelling it drives, whichever is smaller (see OperatorSplit._mu_atol)
 T99_FLOOR = 1e-2
@@ -710,17 +719,10 @@ class OperatorSplit:
                 self.mech.viscous(None)
 
     def _dashpot_rate(self, dt: float) -> float:
-        """``eta / max(dt, eta)``: a dashpot of time eta for steps longer than eta, a spring to the
-        step's start as stiff as the network for shorter ones.
-
-        A pure dashpot (``eta / dt``) freezes u in steps much shorter than eta, and then the
-        balance fixes mu instantly (mu becomes the algebraic variable): right after the bath's
-        jump mu then jumps by O(1) in every step, however small, and no error control can
-        follow (measured: the coarse holey film with eta = 1e-2 stopped at tbar 5e-7 with a
-        local error norm of 781 as dt fell to dt_min).  The spring's lag is one step's change.
-        """
-        eta = float(self.control.viscosity)
-        return eta / max(float(dt), eta)
+        """``min(eta / dt, DASHPOT_CAP)``: a dashpot of time eta, or for steps shorter than
+        ``eta / DASHPOT_CAP`` a spring to the step's start (``DASHPOT_CAP`` times the network's
+        stiffness)."""
+        return min(float(self.control.viscosity) / float(dt), DASHPOT_CAP)
 
     @staticmethod
     def _carry(state, D, coef):
