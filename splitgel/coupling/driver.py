@@ -644,43 +644,10 @@ class OperatorSplit:
         totals = dict(state.totals)
         stats = StepStats()
         fields_n = state.fields
-        T_new = state.T
         # BDF2 on C dT/dt: implicit Euler over dt_eff from T^n + beta (T^n - T^{n-1})
         T_start = state.T if prev is None else state.T + coef.beta * (state.T - prev["T"])
         with self._dashpot(state, coef, prev):
-            t0 = time.perf_counter()
-            if self.heat is not None:
-                T_new, _ = self.heat.solve(coef.dt_eff, T_start, fields_n["J"], fields_n["Jp"],
-                                           fields_n["Cinv_p"])
-                self._check_finite({"T": T_new}, state, dt)
-            totals["transport"] += time.perf_counter() - t0
-
-            if self.solvent is not None:
-                # BDF2 on dJ'/dt: implicit Euler over dt_eff plus the history rate
-                # -beta (J'^n - J'^{n-1}) / dt_eff, constant over the step's iterations
-                history = None if prev is None else -coef.beta / coef.dt_eff * (fields_n["Jp"] - prev["Jp"])
-                # the ledger's per-cell error so far is stored now, so it never accumulates
-                carry = None if state.defect is None else state.defect / coef.dt_eff
-                rates = _plus(history, carry)
-                if self._monolithic_step():
-                    try:
-                        start = {k: self._predicted(state, k, state.t + dt) for k in ("u", "mu")}
-                        u, mu, fields = self._monolithic(state, coef.dt_eff, T_new, totals, stats, rates, **start)
-                    except StepFailed as fail:
-                        # the split shares the fixed point, and needs no derivative of the limited
-                        # reconstruction (not smooth while the field is still uniform, right after the jump)
-                        log.debug("t=%.6g: coupled Newton failed (%s); fixed-stress iterations instead", state.t, fail)
-                        totals["coupled_fallbacks"] = totals.get("coupled_fallbacks", 0) + 1
-                        # one factorisation held at a time: the split's drained one beside the kept
-                        # coupled one made the run's peak memory (12^3 Q2 with PARDISO: 2.79 GB in the
-                        # fall-back step against 2.2 GB in the rest of the run)
-                        self.mech.forget_factorizations()
-                        u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
-                        self.mech.forget_factorizations()
-                else:
-                    u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
-            else:
-                u, mu, fields, T_new = self._heat_driven(state, coef.dt_eff, T_new, totals, stats, T_start)
+            u, mu, fields, T_new = self._solve_step(state, dt, coef, prev, totals, stats, T_start)
 
         content = state.content
         inflow_integral = state.inflow_integral
@@ -699,6 +666,45 @@ class OperatorSplit:
                       defect=defect, defect_step=defect_step, past_t=(state.t,) + state.past_t[:1],
                       past=past, q_last=q)
         return new, stats
+
+    def _solve_step(self, state, dt, coef, prev, totals, stats, T_start):
+        """The step's transport and mechanics solves: ``(u, mu, fields, T)`` at its end."""
+        fields_n = state.fields
+        T_new = state.T
+        t0 = time.perf_counter()
+        if self.heat is not None:
+            T_new, _ = self.heat.solve(coef.dt_eff, T_start, fields_n["J"], fields_n["Jp"],
+                                       fields_n["Cinv_p"])
+            self._check_finite({"T": T_new}, state, dt)
+        totals["transport"] += time.perf_counter() - t0
+
+        if self.solvent is not None:
+            # BDF2 on dJ'/dt: implicit Euler over dt_eff plus the history rate
+            # -beta (J'^n - J'^{n-1}) / dt_eff, constant over the step's iterations
+            history = None if prev is None else -coef.beta / coef.dt_eff * (fields_n["Jp"] - prev["Jp"])
+            # the ledger's per-cell error so far is stored now, so it never accumulates
+            carry = None if state.defect is None else state.defect / coef.dt_eff
+            rates = _plus(history, carry)
+            if self._monolithic_step():
+                try:
+                    start = {k: self._predicted(state, k, state.t + dt) for k in ("u", "mu")}
+                    u, mu, fields = self._monolithic(state, coef.dt_eff, T_new, totals, stats, rates, **start)
+                except StepFailed as fail:
+                    # the split shares the fixed point, and needs no derivative of the limited
+                    # reconstruction (not smooth while the field is still uniform, right after the jump)
+                    log.debug("t=%.6g: coupled Newton failed (%s); fixed-stress iterations instead", state.t, fail)
+                    totals["coupled_fallbacks"] = totals.get("coupled_fallbacks", 0) + 1
+                    # one factorisation held at a time: the split's drained one beside the kept
+                    # coupled one made the run's peak memory (12^3 Q2 with PARDISO: 2.79 GB in the
+                    # fall-back step against 2.2 GB in the rest of the run)
+                    self.mech.forget_factorizations()
+                    u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
+                    self.mech.forget_factorizations()
+            else:
+                u, mu, fields = self._fixed_stress(state, coef.dt_eff, T_new, totals, stats, rates)
+        else:
+            u, mu, fields, T_new = self._heat_driven(state, coef.dt_eff, T_new, totals, stats, T_start)
+        return u, mu, fields, T_new
 
     @contextmanager
     def _dashpot(self, state, coef, prev):

@@ -99,8 +99,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
                             "solve to the full tolerance"),
         "fs_beta": (1.0, "fixed-stress stabiliser = fs_beta x dJ/dmu at fixed (Ibar, sigma_m); any positive "
                          "value has the same fixed point"),
-        "viscosity": (0.0, "mechanics regularisation time eta (tbar): a dashpot (eta / dt) d (u - u_n) in "
-                           "parallel with the gel in every step, d the diagonal of the network's stiffness; it "
+        "viscosity": (0.0, "mechanics regularisation time eta (tbar): a dashpot min(eta / dt, 100) d (u - u_n) "
+                           "in parallel with the gel in every step, d the diagonal of the network's stiffness; it "
                            "keeps the step regular where the quasi-static mechanics snaps (a fold or "
                            "bifurcation: the holey film) and lags the quasi-static path by about eta. "
                            "0: quasi-static (docs/holey_film.md)"),
