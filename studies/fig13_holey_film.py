@@ -25,12 +25,15 @@ What comes out (docs/holey_film.md): at 283 K no slits form.  The holes close al
 (aspect ratios below 1.06 at tbar 60, with the diamond's orientations), because the symmetric
 drained state loses stability only below 283 K on the coarse and shipped meshes (T_c = 278.6
 and 281.8 K); on the fine one its path ends at 283.56 K, so the converged onset lies at or above
-the paper's load.  Past the onset the quasi-static run stops at the instability (tbar ~31).  Checked
-here: the solvent's conservation (``mass_error``) and the initial rims (round to the seed).
+the paper's load.  Below a mesh's onset the holes snap into the diamond-plate slits, which the
+scene's dashpot (``time.viscosity = 1e-3``) lets the run follow (the quasi-static mechanics
+stalled at the instability, tbar ~31): at tbar 39.4 on the coarse mesh at 275 K and 40.4 on the
+shipped one at 279 K, about 8 tbar after the monitor's first loss.  Checked here: the solvent's
+conservation (``mass_error``) and the initial rims (round to the seed).
 
     python studies/fig13_holey_film.py --out fig13/                   # the shipped 144-hex mesh
     python studies/fig13_holey_film.py --out fig13/ --mesh coarse     # 64 hexes, about a minute
-    python studies/fig13_holey_film.py --out fig13/ --set bath.T=281.0
+    python studies/fig13_holey_film.py --out fig13/ --set bath.T=279.0    # below its onset: slits
 """
 
 from __future__ import annotations

@@ -9,14 +9,16 @@ Two measurements on the structured meshes of ``studies/holey_film.toml`` (docs/h
 * the **transient** of the scene as shipped (bath 283 K, seeded hole walls) on the coarse mesh
   (and, without ``--quick``, the shipped one) to tbar 60, its holes measured at every step
   (``fig13_holey_film.run_film``): the largest aspect ratio, whether perpendicular slits form,
-  and any loss of stability the transient monitor logs.
+  and any loss of stability the transient monitor logs;
+* the **transient below the onset** (coarse 275 K, and without ``--quick`` shipped 279 K) to
+  tbar 45, with the scene's dashpot (``time.viscosity``) that carries it through the snap: when
+  the monitor first logs a loss of stability and when the slits form.
 
 What passes is the measured statement of docs/holey_film.md: an onset (``T_c``, or where the
 symmetric path ends in a Newton failure) is found on every mesh and rises with refinement, by
-less each time,
-and the 283 K transient forms no perpendicular slits (largest aspect ratio below 1.5) and loses
-no stability.  The case fails if a change of the model makes the paper's pattern appear at 283 K,
-which is then the news to look at.
+less each time; the 283 K transient on these meshes (whose onsets lie below 283 K) forms no
+perpendicular slits (largest aspect ratio below 1.5) and loses no stability; and below the onset
+the mutually perpendicular slits form, after the monitor's first loss.
 """
 
 from __future__ import annotations
@@ -26,8 +28,9 @@ import tempfile
 from pathlib import Path
 
 NAME = "holey_film"
-DESCRIPTION = ("Fig. 13 holey film: drained onset T_c per mesh (Q2, structured gmsh hexes) and the 283 K "
-               "transient's hole shapes (no slits expected at Nv = 0.01)")
+DESCRIPTION = ("Fig. 13 holey film: drained onset T_c per mesh (Q2, structured gmsh hexes), the 283 K "
+               "transient's hole shapes (no slits on meshes whose onset is below 283 K) and the slits below "
+               "the onset")
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_T = 283.0
