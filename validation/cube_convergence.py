@@ -1,7 +1,7 @@
 """The cube scenes at their shipped mesh against a Richardson extrapolation in the mesh.
 
 ``studies/cube_method1.toml`` and ``cube_method2.toml`` ship 12^3 Q2 cells per eighth
-cube, graded 2:1 toward the bath faces.  With ``t_p`` the time at which a quantity has
+cube, graded 3:1 toward the bath faces.  With ``t_p`` the time at which a quantity has
 made the fraction p of its change (to its value at equilibrium, where the runs end), the
 limit of ``t_p`` in the mesh is extrapolated from uniform meshes of ``n`` = 6, 8, 12 cells
 (h = 1/n, not a constant ratio) at the observed order p,
@@ -15,11 +15,13 @@ the mesh (its uniform values go up and down by 0.1 %) and is listed, not judged.
 
 Listed, not judged: B's t99.  B sits on a bath edge, makes 87 % of its change by tbar 0.2
 and then creeps, so its 99 % crossing amplifies a stretch error about 50 times (measured:
--2.2 % in time is 0.05 % of B's change); it converges at order about 1.8 and is -1.5 % off
-on the shipped mesh, -1.05 % on a graded 16^3 (docs/accuracy.md, "The cubes' mesh").  B's t50 and t90, C's t50 and
-A's tend to 0 (bath points) and are not relative measures.
+-2.2 % in time is 0.05 % of B's change); it converges at order about 1.8, and its limit is
+known to about 0.4 % (the graded 12^3 / 16^3 pair puts it near 22.99 against the uniform
+ladder's 23.08).  On the shipped mesh it is -0.69 % (method 1) and -1.01 % (method 2) off
+(graded 2:1 it was -1.48 and -1.40 %; docs/accuracy.md, "The cubes' mesh").  B's t50 and t90,
+C's t50 and A's tend to 0 (bath points) and are not relative measures.
 
-``--quick``: method 1 only, on the ladder 3, 4, 6 against a graded 6^3, judged at 5 %
+``--quick``: method 1 only, on the ladder 3, 4, 6 against a 6^3 graded as the scene, judged at 5 %
 (the structure of the full case in about a minute, not its accuracy: the graded 6^3 is
 1-3 % off; the ladder's limits are within 0.1 % of the full ones for the volume and D and
 0.9 % for C's t90).
@@ -97,7 +99,8 @@ def run(out: Path, quick: bool = False):
     rows, ok, worst = [], True, 0.0
     hs = [1.0 / n for n in plan["ladder"]]
     for scene in plan["scenes"]:
-        n_s, g_s = (plan["shipped"], 2.0) if plan["shipped"] else _shipped(scene)
+        n_s, g_s = _shipped(scene)
+        n_s = plan["shipped"] or n_s
         ladder = {n: _times(scene, n, 1.0, out / f"{scene}_{n}") for n in plan["ladder"]}
         shipped = _times(scene, n_s, g_s, out / f"{scene}_{n_s}_graded{g_s:g}")
         for q in COLUMNS:
