@@ -41,7 +41,9 @@ def test_run_a_scene(tmp_path, monkeypatch):
     assert 2.9 < g["centre"] < g["analytic"]
     assert g["centre"] == run.history["D.stretch"].iloc[-1]
     assert (tmp_path / "out" / "cube_method2" / "stretch.png").stat().st_size > 1000
-    assert g["last"]["J"].shape == (8,) and g["last"]["frames"] == len(run.history.iloc[::5]) + 1
+    # a frame every 5 steps (output.every) and the final state, once if it falls on that grid
+    steps = len(run.history) - 1
+    assert g["last"]["J"].shape == (8,) and g["last"]["frames"] == steps // 5 + 1 + (steps % 5 != 0)
 
 
 def test_simulate_custom_measurement(tmp_path, monkeypatch):

@@ -169,9 +169,10 @@ def test_both_processes_cube_same_on_both_transport_engines(tmp_path):
         # both on the split: the coupled Newton ("auto" on scipy) would bypass FiPy's solves
         assert run("cube_both.toml", out, "time.end=0.002", "output.xdmf=false", "output.figures=false",
                    f'solver.transport_engine="{engine}"', 'time.coupling="fixed-stress"',
-                   # step for step on the linear transfer; on the quadratic one an accept at the
-                   # tolerance flips and the runs part by one step (101 against 102)
-                   'solver.field_transfer="linear"') == 0
+                   # step for step on the linear transfer and the 2:1 grading; on the quadratic
+                   # transfer, or graded 3:1, an accept at the tolerance flips and the runs part by
+                   # one step (101 against 102; 91 against 90)
+                   'solver.field_transfer="linear"', "mesh.grading=[2.0]") == 0
         s = json.loads((out / "summary.json").read_text())
         assert s["resolved"]["solver"]["transport_engine"] == engine
         hist[engine] = read_history(out / "history.csv")
