@@ -8,6 +8,8 @@ Checked against independent things:
 - the solvent ledger, and a resume from a checkpoint repeating the run bit for bit.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -17,8 +19,8 @@ from splitgel.material.params import Gel
 from splitgel.mechanics import GelMechanics
 from splitgel.mesh import box
 from splitgel.run.transient import TransientRun
-from tests.test_monolithic import M1
 
+M1 = str(Path(__file__).resolve().parents[1] / "studies" / "cube_method1.toml")
 GEL = Gel(Nv=0.01)
 SMALL = {"mesh.cells": [2, 2, 2], "mesh.order": 2, "mesh.grading": [1.0], "time.stop_tol": 0.0,
          "output.xdmf": False, "output.figures": False}
@@ -32,10 +34,9 @@ def test_weights_are_the_network_laplacians_diagonal(kind, dim, laplacian):
     mech = GelMechanics(box([1.0] * dim, 1), GEL, F0=f, kind=kind, order=1, bcs={})
     d = mech.viscous_weights()
     np.testing.assert_allclose(d, GEL.Nv * laplacian / f, rtol=1e-12)
-    held = GelMechanics(box([1.0] * dim, 1), GEL, F0=f, kind=kind, order=1,
-                        bcs={"xmin": "fixed"}).viscous_weights()
-    assert np.all(held[~GelMechanics(box([1.0] * dim, 1), GEL, F0=f, kind=kind, order=1,
-                                     bcs={"xmin": "fixed"}).free] == 0.0)
+    held = GelMechanics(box([1.0] * dim, 1), GEL, F0=f, kind=kind, order=1, bcs={"xmin": "fixed"})
+    d = held.viscous_weights()
+    assert np.all(d[~held.free] == 0.0) and np.all(d[held.free] > 0.0)
 
 
 @pytest.mark.parametrize("kind,dim", [("3d", 3), ("plane_strain", 2)])

@@ -18,7 +18,8 @@ and then creeps, so its 99 % crossing amplifies a stretch error about 50 times (
 -2.2 % in time is 0.05 % of B's change); it converges at order about 1.8, and its limit is
 known to about 0.4 % (the graded 12^3 / 16^3 pair puts it near 22.99 against the uniform
 ladder's 23.08).  On the shipped mesh it is -0.69 % (method 1) and -1.01 % (method 2) off
-(graded 2:1 it was -1.48 and -1.40 %; docs/accuracy.md, "The cubes' mesh").  B's t50 and t90,
+(graded 2:1 it was -1.48 and -1.40 %); method 2's is +0.47 % against a uniform 8/12/16 ladder,
+which puts its limit 1.5 % lower (docs/accuracy.md, "The cubes' mesh").  B's t50 and t90,
 C's t50 and A's tend to 0 (bath points) and are not relative measures.
 
 ``--quick``: method 1 only, on the ladder 3, 4, 6 against a 6^3 graded as the scene, judged at 5 %
