@@ -63,7 +63,9 @@ class MechanicsPort(Protocol):
     Optional (the driver asks with ``hasattr``): ``kept_factorization()``, where the kept
     coupled factorisation was taken (a dict of arrays and scalars, or None), with
     ``restore_factorization(kept, balance)`` to rebuild it on resume and
-    ``forget_factorizations(keep_coupled=True)`` to keep it at a checkpoint step.
+    ``forget_factorizations(keep_coupled=True)`` to keep it at a checkpoint step; and
+    ``viscous(u_ref, rate)``, a dashpot ``rate d (u - u_ref)`` beside the gel for the solves of
+    one step (``viscous(None)`` switches it off; ``time.viscosity``).
     """
 
     #: True for a stand-in that does not move (no mechanics in the scene): nothing to iterate with
