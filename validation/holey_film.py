@@ -51,6 +51,18 @@ def _study():
     return fig13_holey_film
 
 
+def _film(study, mesh, out, *sets):
+    """The scene on ``mesh`` with ``sets``, its holes measured (``run_film``), and its stability losses."""
+    import splitgel
+
+    scene = splitgel.load_scene(study.SCENE, [f'mesh.file="{study.MESHES[mesh]}"', "output.xdmf=false",
+                                              "output.figures=false", *sets])
+    res = study.run_film(scene, out)
+    res["losses"] = splitgel.Run(out).summary.get("stability", {}).get("losses", [])
+    res["mesh"] = mesh
+    return res
+
+
 def _when(t):
     return "none" if t is None else f"at tbar {t:.3g}"
 
@@ -65,29 +77,14 @@ def run(out, quick: bool = False):
     with tempfile.TemporaryDirectory() as work:
         work = Path(work)
         onsets = [study.drained_onset(m, work / f"onset_{m}") for m in meshes]
-        films = []
-        for m in transients:
-            import splitgel
-
-            scene = splitgel.load_scene(study.SCENE, [f'mesh.file="{study.MESHES[m]}"', "output.xdmf=false",
-                                                      "output.figures=false", f"time.end={T_END}"])
-            res = study.run_film(scene, work / f"film_{m}")
-            res["losses"] = splitgel.Run(work / f"film_{m}").summary.get("stability", {}).get("losses", [])
-            res["mesh"] = m
-            films.append(res)
+        films = [_film(study, m, work / f"film_{m}", f"time.end={T_END}") for m in transients]
         # below each mesh's onset: the dashpot of the scene (time.viscosity) carries the run through
         # the snap, and the slits must form, after the monitor's loss of stability
         below = []
-        for m, T in [("coarse", BELOW["coarse"])] + ([] if quick else [("medium", BELOW["medium"])]):
-            import splitgel
-
-            scene = splitgel.load_scene(study.SCENE, [f'mesh.file="{study.MESHES[m]}"', "output.xdmf=false",
-                                                      "output.figures=false", f"bath.T={T}",
-                                                      f"time.end={T_END_BELOW}"])
-            res = study.run_film(scene, work / f"below_{m}")
-            losses = splitgel.Run(work / f"below_{m}").summary.get("stability", {}).get("losses", [])
-            res["first_loss"] = next(((x["from"], x["tbar"]) for x in losses if x["event"] == "loss"), None)
-            res["mesh"], res["T"] = m, T
+        for m in ["coarse"] + ([] if quick else ["medium"]):
+            res = _film(study, m, work / f"below_{m}", f"bath.T={BELOW[m]}", f"time.end={T_END_BELOW}")
+            res["first_loss"] = next(((x["from"], x["tbar"]) for x in res["losses"] if x["event"] == "loss"), None)
+            res["T"] = BELOW[m]
             below.append(res)
     best = onsets[-1]["onset"]
     for o in onsets:

@@ -622,14 +622,9 @@ class OperatorSplit:
             return
         dt = float(state.kept["dt"])
         balance = _Balance(self.solvent, dt, state.fields["Jp"], None, self.control.tol)
-        if self.control.viscosity > 0.0 and hasattr(self.mech, "viscous"):
-            # the tangent's dashpot depends on dt alone, not on where it is anchored
-            self.mech.viscous(state.u, self._dashpot_rate(dt))
-        try:
+        # the tangent's dashpot depends on dt alone, not on where it is anchored
+        with self._dashpot(state, dt):
             self.mech.restore_factorization(state.kept, balance)
-        finally:
-            if hasattr(self.mech, "viscous"):
-                self.mech.viscous(None)
 
     # -- one step ------------------------------------------------------------
     def step(self, state: CoupledState, dt: float):
@@ -646,7 +641,7 @@ class OperatorSplit:
         fields_n = state.fields
         # BDF2 on C dT/dt: implicit Euler over dt_eff from T^n + beta (T^n - T^{n-1})
         T_start = state.T if prev is None else state.T + coef.beta * (state.T - prev["T"])
-        with self._dashpot(state, coef, prev):
+        with self._dashpot(state, coef.dt_eff, prev, coef.beta):
             u, mu, fields, T_new = self._solve_step(state, dt, coef, prev, totals, stats, T_start)
 
         content = state.content
@@ -707,17 +702,18 @@ class OperatorSplit:
         return u, mu, fields, T_new
 
     @contextmanager
-    def _dashpot(self, state, coef, prev):
+    def _dashpot(self, state, dt, prev=None, beta=0.0):
         """The mechanics' viscous regularisation (``time.viscosity``) over one step's solves.
 
-        The dashpot's rate is the scheme's: ``(u - u_start) / dt_eff`` with ``u_start = u^n +
-        beta (u^n - u^{n-1})``, as the storage and heat terms; off outside the step, so that
-        the stability monitor and the static solves see the quasi-static mechanics.
+        The dashpot's rate is the scheme's: ``(u - u_start) / dt`` (``dt`` the effective step)
+        with ``u_start = u^n + beta (u^n - u^{n-1})`` (``prev`` the state before, None for
+        implicit Euler), as the storage and heat terms; off outside the step, so that the
+        stability monitor and the static solves see the quasi-static mechanics.
         """
         on = self.control.viscosity > 0.0 and hasattr(self.mech, "viscous")
         if on:
-            u_start = state.u if prev is None else state.u + coef.beta * (state.u - prev["u"])
-            self.mech.viscous(u_start, self._dashpot_rate(coef.dt_eff))
+            u_start = state.u if prev is None else state.u + beta * (state.u - prev["u"])
+            self.mech.viscous(u_start, self._dashpot_rate(dt))
         try:
             yield
         finally:

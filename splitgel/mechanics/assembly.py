@@ -25,8 +25,9 @@ class CoordinatePattern:
 
     def __init__(self, rows, cols, shape):
         keys = np.asarray(rows, np.int64).ravel() * shape[1] + np.asarray(cols, np.int64).ravel()
-        unique, self._map = np.unique(keys, return_inverse=True)
-        self._map = self._map.ravel()
+        unique, where = np.unique(keys, return_inverse=True)
+        #: the place in the CSR data of each coordinate given
+        self.map = where.ravel()
         self.shape = (int(shape[0]), int(shape[1]))
         self.urow, ucol = np.divmod(unique, self.shape[1])
         self.indices = ucol.astype(np.int32)
@@ -35,7 +36,7 @@ class CoordinatePattern:
 
     def data(self, values):
         """The CSR data array: ``values`` (one per coordinate given) summed into place."""
-        return np.bincount(self._map, weights=np.ravel(values), minlength=self.nnz)
+        return np.bincount(self.map, weights=np.ravel(values), minlength=self.nnz)
 
     def matrix(self, values):
         """The CSR matrix with ``values`` summed into place."""
@@ -61,7 +62,7 @@ class Scatter:
         nel, nvec = gdofs.shape
         pattern = CoordinatePattern(np.repeat(gdofs, nvec, axis=1), np.tile(gdofs, (1, nvec)),
                                     (self.ndofs, self.ndofs))
-        self._map, self.indices, self.indptr, self.nnz = pattern._map, pattern.indices, pattern.indptr, pattern.nnz
+        self._map, self.indices, self.indptr, self.nnz = pattern.map, pattern.indices, pattern.indptr, pattern.nnz
         self.set_constrained(constrained, pattern.urow, pattern.indices)
 
     @classmethod
