@@ -232,9 +232,17 @@ def run(out, quick: bool = False):
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
+    done = {}
     with tempfile.TemporaryDirectory() as work:
         for method, series, kw in _plan(quick):
-            rows.append(run_case(method, workdir=work, series=series, **kw))
+            # a run in two series (the full plan's N = 16 at max_change 0.01) is run once: its folder
+            # would be the same, and a second run_scene refused it
+            key = (method, tuple(sorted(kw.items())))
+            if key in done:
+                rows.append({**done[key], "series": series})
+                continue
+            done[key] = run_case(method, workdir=work, series=series, **kw)
+            rows.append(done[key])
     fig = _figure(rows, out)
     finest = {}
     for m in ("method1", "method2"):
