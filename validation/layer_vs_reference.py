@@ -23,6 +23,7 @@ against the scipy one on the same run.  ``error`` = ``err_t90``.
 
 from __future__ import annotations
 
+import inspect
 import sys
 import tempfile
 import time
@@ -154,6 +155,11 @@ def run_case(method: str, N: int, order: int = 2, max_change: float = 0.05, iter
     return row
 
 
+#: run_case's arguments with their defaults filled in: two plan entries that differ only in
+#: naming a default are the same run
+_SIGNATURE = inspect.signature(run_case)
+
+
 def _plan(quick: bool):
     """(method, series, kwargs) of every run."""
     if quick:  # coarse, loose: ~1 min on 2 cores (FiPy's per-solve overhead dominates)
@@ -237,7 +243,9 @@ def run(out, quick: bool = False):
         for method, series, kw in _plan(quick):
             # a run in two series (the full plan's N = 16 at max_change 0.01) is run once: its folder
             # would be the same, and a second run_scene refused it
-            key = (method, tuple(sorted(kw.items())))
+            args = _SIGNATURE.bind(method, **kw)
+            args.apply_defaults()
+            key = tuple(sorted(args.arguments.items()))
             if key in done:
                 rows.append({**done[key], "series": series})
                 continue
