@@ -61,6 +61,40 @@ def test_random_offsets_are_seeded_bounded_and_keep_symmetry_planes():
     assert not np.array_equal(a, other)
 
 
+def test_random_cosine_surface_is_the_same_on_every_mesh_even_at_the_ends_and_band_limited():
+    # the surface (wavelength 0, shortest 0.5) sampled by two meshes is one function of x
+    tops = []
+    for cells in ([8, 4], [32, 4]):
+        scene = _layer_scene(kind="surface", amplitude=0.01, faces=["top"], wavelength=0.0, shortest=0.5, seed=3)
+        scene["mesh"]["cells"] = cells
+        perfect = meshes.layer(4.0, 1.0, cells, kind="quad")
+        d = build_mesh(scene).p - perfect.p
+        top = np.isclose(perfect.p[1], 1.0)
+        tops.append((perfect.p[0, top], d[1, top]))
+        assert np.all(d[0] == 0.0) and np.all(d[:, ~top] == 0.0)
+    (x8, f8), (x32, f32) = tops
+    assert np.allclose(np.interp(x8, x32, f32), f8, atol=1e-15)  # the coarse nodes are fine-mesh nodes too
+    series = lambda t: imp.random_cosine_series(t, (0.0, 4.0), 0.01, 0.5, seed=3)  # noqa: E731
+    t = np.linspace(0.0, 4.0, 20001)
+    f = series(t)
+    assert np.isclose(np.max(np.abs(f)), 0.01, rtol=1e-4)
+    h = 1e-3
+    assert np.allclose(series(np.array([-h, 4.0 + h])), series(np.array([h, 4.0 - h])), atol=1e-15)  # even
+    # no wavelength below 0.5: the cosine coefficients of k pi x / 4 vanish past k = 16
+    W = np.trapezoid if hasattr(np, "trapezoid") else np.trapz
+    coef = [W(f * np.cos(k * np.pi * t / 4.0), t) / 2.0 for k in range(1, 25)]
+    assert max(abs(c) for c in coef[16:]) < 1e-9 < max(abs(c) for c in coef[:16])
+    other = imp.random_cosine_series(t, (0.0, 4.0), 0.01, 0.5, seed=4)
+    assert not np.allclose(other, f)
+
+
+def test_a_random_surface_longer_than_its_surface_is_refused(tmp_path, capsys):
+    code = main(["run", str(ROOT / "studies" / "crease_layer.toml"), "--out", str(tmp_path / "r"),
+                 "--set", "imperfection.wavelength=0", "--set", "imperfection.shortest=9.0"])
+    err = capsys.readouterr().err
+    assert code == 2 and "imperfection.shortest" in err and "Traceback" not in err
+
+
 def test_mode_moves_the_vertices_along_the_lowest_drained_eigenmode():
     """The offsets are the dense generalised eigenvector of (K, M) at the first load state, at the vertices."""
     from splitgel.mechanics.stability import mass_matrix
@@ -95,6 +129,7 @@ def test_an_imperfection_that_inverts_cells_is_refused():
     ("imperfection.kind='random'", "amplitude > 0"),
     ("imperfection.amplitude=-1", "imperfection.amplitude"),
     ("imperfection.axis=3", "imperfection.axis"),
+    ("imperfection.shortest=-0.5", "imperfection.shortest"),
     ("stability.on_loss='jump'", "stability.on_loss"),
 ])
 def test_bad_imperfection_keys_are_one_line_and_exit_2(tmp_path, capsys, override, words):

@@ -81,12 +81,14 @@ def random_offsets(mesh, amplitude: float, seed: int = 0, keep=None) -> np.ndarr
 
 
 def surface_offsets(mesh, facets, amplitude: float, wavelength: float = 0.0, axis: int = 0, depth: float = 0.0,
-                    seed: int = 0, keep=None) -> np.ndarray:
+                    seed: int = 0, keep=None, shortest: float = 0.0) -> np.ndarray:
     """Offsets of the nodes on (and, with ``depth``, below) a surface, along its outward normal.
 
     The offset of a surface node at coordinate ``s = x[axis]`` is
-    ``amplitude cos(2 pi s / wavelength)`` (``wavelength = 0``: a seeded uniform random
-    value in [-amplitude, amplitude] per node).  With ``depth > 0`` a node at distance
+    ``amplitude cos(2 pi s / wavelength)``.  With ``wavelength = 0`` it is random: a seeded
+    uniform value in [-amplitude, amplitude] per node, or, with ``shortest > 0``, a seeded
+    random cosine series of ``s`` (:func:`random_cosine_series`), the same surface on every
+    mesh: per-node offsets are a defect whose slope grows as the mesh is refined.  With ``depth > 0`` a node at distance
     ``d < depth`` from the nearest surface node moves with it, by the factor ``1 - d/depth``,
     so that the cells under the surface are not sheared by a full offset in their top row.
 
@@ -102,11 +104,15 @@ def surface_offsets(mesh, facets, amplitude: float, wavelength: float = 0.0, axi
     seed : int
     keep : ndarray of bool, optional
         Components not to move (see :func:`plane_mask`).
+    shortest : float
+        ``wavelength = 0``: the shortest wavelength of the random series (0: per node).
     """
     nodes, nrm = node_normals(mesh, np.asarray(facets, dtype=np.int64))
     x = mesh.p
     if wavelength > 0:
         f = amplitude * np.cos(2.0 * np.pi * x[axis, nodes] / wavelength)
+    elif shortest > 0:
+        f = random_cosine_series(x[axis, nodes], (x[axis].min(), x[axis].max()), amplitude, shortest, seed)
     else:
         f = np.random.default_rng(int(seed)).uniform(-amplitude, amplitude, size=len(nodes))
     d = np.zeros_like(x)
@@ -121,6 +127,31 @@ def surface_offsets(mesh, facets, amplitude: float, wavelength: float = 0.0, axi
     if keep is not None:
         d[keep] = 0.0
     return d
+
+
+def random_cosine_series(s, interval, amplitude: float, shortest: float, seed: int = 0) -> np.ndarray:
+    """A seeded random surface ``f(s) = A sum_k c_k cos(k pi (s - s0) / W)``, ``max |f| = amplitude``.
+
+    ``W = s1 - s0`` is the extent of ``interval = (s0, s1)``; the modes are those with
+    wavelengths ``2 W / k`` from ``2 W`` down to ``shortest``, and the ``c_k`` are uniform
+    in [-1, 1].  Every term is even about both ends, as symmetry sides there need (the
+    mirrored surface stays smooth).  ``A`` scales the largest offset on a fixed sampling of
+    the interval (64 points per mode, at least 4096) to ``amplitude``,
+    so the surface is the same whatever mesh samples it.
+    """
+    s0, s1 = float(interval[0]), float(interval[1])
+    W = s1 - s0
+    kmax = int(np.floor(2.0 * W / shortest + 1e-9))
+    if kmax < 1:
+        raise InputError(f"imperfection.shortest = {shortest:g} is longer than twice the surface ({W:g}): no mode fits")
+    k = np.arange(1, kmax + 1)
+    c = np.random.default_rng(int(seed)).uniform(-1.0, 1.0, size=kmax)
+
+    def series(t):
+        return np.cos(np.pi * np.outer(np.asarray(t, dtype=float) - s0, k) / W) @ c
+
+    fine = np.linspace(s0, s1, max(4096, 64 * kmax))
+    return amplitude * series(s) / np.max(np.abs(series(fine)))
 
 
 def mode_offsets(mesh, basis, mode: np.ndarray, amplitude: float, keep=None) -> np.ndarray:

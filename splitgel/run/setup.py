@@ -288,7 +288,8 @@ def imperfect(setup, mesh):
     elif spec.kind == "surface":
         faces = spec.faces or s.bath.faces
         facets = np.concatenate([np.asarray(mesh.boundaries[f]) for f in faces])
-        d = imp.surface_offsets(mesh, facets, a, spec.wavelength, spec.axis, spec.depth, spec.seed, keep)
+        d = imp.surface_offsets(mesh, facets, a, spec.wavelength, spec.axis, spec.depth, spec.seed, keep,
+                                spec.shortest)
     else:
         basis, mode = _critical_mode(s, mesh)
         d = imp.mode_offsets(mesh, basis, mode, a, keep)

@@ -174,7 +174,10 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "seed": (0, 'seed of the random generator ("random"; "surface" with wavelength 0)'),
         "faces": ([], '"surface": the boundary names whose nodes move (empty: the bath faces)'),
         "wavelength": (0.0, '"surface": offset = amplitude cos(2 pi s / wavelength), s the coordinate '
-                            'imperfection.axis; 0: a seeded random offset per node'),
+                            'imperfection.axis; 0: seeded random offsets (see imperfection.shortest)'),
+        "shortest": (0.0, '"surface" with wavelength 0: the shortest wavelength of a seeded random cosine '
+                          'series of s (even about the surface\'s ends), the same surface on every mesh; '
+                          '0: an independent random offset per node, a defect that steepens as the mesh is refined'),
         "axis": (0, '"surface": the mesh axis of the coordinate s'),
         "depth": (0.0, '"surface": nodes within this distance of the surface move with it, by 1 - d/depth '
                        '(0: the surface nodes alone)'),

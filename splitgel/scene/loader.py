@@ -331,7 +331,7 @@ def _check_imperfection(imp, dim, no_bath):
     kind = imp["kind"]
     if kind not in IMPERFECTIONS:
         raise InputError(f"imperfection.kind must be one of {', '.join(IMPERFECTIONS)}, got {kind!r}")
-    for key in ("amplitude", "wavelength", "depth"):
+    for key in ("amplitude", "wavelength", "depth", "shortest"):
         if not _is_number(imp[key]) or imp[key] < 0:
             raise InputError(f"imperfection.{key} must be a number >= 0 (mesh length units), got {imp[key]!r}")
     if kind != "none" and imp["amplitude"] <= 0:
