@@ -81,8 +81,9 @@ def test_random_cosine_surface_is_the_same_on_every_mesh_even_at_the_ends_and_ba
     h = 1e-3
     assert np.allclose(series(np.array([-h, 4.0 + h])), series(np.array([h, 4.0 - h])), atol=1e-15)  # even
     # no wavelength below 0.5: the cosine coefficients of k pi x / 4 vanish past k = 16
-    W = np.trapezoid if hasattr(np, "trapezoid") else np.trapz
-    coef = [W(f * np.cos(k * np.pi * t / 4.0), t) / 2.0 for k in range(1, 25)]
+    from scipy.integrate import trapezoid
+
+    coef = [trapezoid(f * np.cos(k * np.pi * t / 4.0), t) / 2.0 for k in range(1, 25)]
     assert max(abs(c) for c in coef[16:]) < 1e-9 < max(abs(c) for c in coef[:16])
     other = imp.random_cosine_series(t, (0.0, 4.0), 0.01, 0.5, seed=4)
     assert not np.allclose(other, f)
