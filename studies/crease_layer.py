@@ -30,7 +30,7 @@ the threshold is where dPi changes sign.  Below it the crease is metastable and,
 mesh, survives a little further down before it opens (its size pinned by the surface
 cells).
 
-Scene: studies/crease_layer.toml.  Run: ``python studies/crease_layer.py [--small] [--energetic] [--out DIR]``
+Scene: studies/crease_layer.toml.  Run: ``python studies/crease_layer.py [--small] [--energetic | --rough] [--out DIR]``
 writes the run folder (``splitgel run`` files) plus ``crease.csv`` (one row per load point:
 h/H, contact pairs, creases, depth, spacing) and ``figures/crease_layer.png``; with
 ``--energetic``, ``energy.csv`` (one row per unloading point: h/H, dPi, depth, contact
@@ -86,16 +86,27 @@ def measure(mech, u, width):
             "spacing": spacing([c["X"] for c in cr], 0.0, width) if cr else None}
 
 
-def crease_path(overrides=(), out=None):
+def crease_path(overrides=(), out=None, profiles=False):
     """Run the scene (a run folder at ``out``, or nothing written) and measure every load point.
+
+    Parameters
+    ----------
+    overrides : sequence of str
+        Scene overrides ``KEY=VALUE``.
+    out : path, optional
+        A run folder to write (``splitgel run``'s files).
+    profiles : bool
+        Also keep the free surface's current shape at every load point.
 
     Returns
     -------
     dict
         ``rows`` (one per converged load point), ``onset`` (the first row in contact, or
         None), ``before`` (the row before it), ``status``/``message`` of the path,
-        ``wall_time_s``, ``dofs``.
+        ``wall_time_s``, ``dofs``; with ``profiles``, ``profiles``: one ``(x, y)`` pair of
+        arrays per row, the surface nodes' current positions in order along it.
     """
+    from splitgel.analysis.creases import surface_chain
     from splitgel.mechanics import ContinuationStopped
     from splitgel.run.progress import Progress
     from splitgel.run.static import iter_static, static_points
@@ -104,7 +115,7 @@ def crease_path(overrides=(), out=None):
     scene = load_scene(SCENE, list(overrides))
     width = scene["mesh"]["size"][0]
     t0 = time.perf_counter()
-    rows, status, message, dofs = [], "ok", "done", None
+    rows, status, message, dofs, shapes = [], "ok", "done", None, []
     if out is None:
         points = static_points(scene)
     else:
@@ -117,14 +128,61 @@ def crease_path(overrides=(), out=None):
             row = {"mu": pt["mu"], "h_over_H": ratio, "h_over_H_flat": flat_ratio(pt["mu"]),
                    "newton": pt["result"].iterations, **measure(mech, pt["u"], width)}
             rows.append(row)
+            if profiles:
+                chain = surface_chain(mech.contact)
+                shapes.append(tuple(mech.contact.positions(pt["u"])[:, chain]))
             log.info("mu %.6f h/H %.4f newton %d: %d pairs, %d creases, depth %.4f", row["mu"], ratio,
                      row["newton"], row["contact_pairs"], row["creases"], row["depth_max"])
     except ContinuationStopped as stop:
         status, message = "failed", str(stop)
     onset = next((i for i, r in enumerate(rows) if r["contact_pairs"] > 0), None)
-    return {"rows": rows, "onset": rows[onset] if onset is not None else None,
-            "before": rows[onset - 1] if onset else None, "status": status, "message": message,
-            "wall_time_s": time.perf_counter() - t0, "dofs": dofs, "scene": scene}
+    res = {"rows": rows, "onset": rows[onset] if onset is not None else None,
+           "before": rows[onset - 1] if onset else None, "status": status, "message": message,
+           "wall_time_s": time.perf_counter() - t0, "dofs": dofs, "scene": scene}
+    if profiles:
+        res["profiles"] = shapes
+    return res
+
+
+#: the rough strip: 16 dry thicknesses wide, a random cosine series of the top (imperfection.shortest)
+ROUGH_WIDTH = 16.0
+#: its load points (flat-layer ratios): every 0.1 to 2.0, then every 0.05
+ROUGH_RATIOS = [1.5, 1.6, 1.7, 1.8, 1.9, 2.0] + [round(2.05 + 0.05 * k, 3) for k in range(16)]
+
+
+def rough_overrides(cells=(128, 8), amplitude=0.002, shortest=1.0, seed=1, ratios=None):
+    """Scene overrides of the rough strip: the top a seeded random cosine series.
+
+    The series (``imperfection.kind = "surface"``, ``wavelength = 0``, ``shortest``) has
+    wavelengths from twice the strip down to ``shortest`` and largest offset ``amplitude``
+    (dry thicknesses), decaying to zero 0.2 below the top: the same surface on every
+    mesh, so that the onset can be refined in the mesh at a fixed defect.
+    """
+    ratios = ROUGH_RATIOS if ratios is None else ratios
+    mu = "[" + ", ".join(f"{layer_mu(r):.10f}" for r in ratios) + "]"
+    return [f"mesh.size=[{ROUGH_WIDTH}, 1.0]", f"mesh.cells=[{cells[0]}, {cells[1]}]",
+            'imperfection.kind="surface"', "imperfection.wavelength=0", f"imperfection.shortest={shortest}",
+            f"imperfection.amplitude={amplitude}", f"imperfection.seed={seed}", f"load.mu={mu}",
+            "output.xdmf=false", "output.figures=false"]
+
+
+def rough_path(cells=(128, 8), amplitude=0.002, shortest=1.0, seed=1, ratios=None, overrides=()):
+    """The rough strip swollen through its creases: :func:`crease_path` of :func:`rough_overrides`.
+
+    Every row gains ``spacing_current``: the mean crease spacing in current thicknesses of
+    the flat layer (mesh x over h/H; the strip is held laterally, so its x is the current
+    one to 1e-4).
+
+    Returns
+    -------
+    dict
+        As :func:`crease_path` with ``profiles``; ``width``.
+    """
+    res = crease_path(rough_overrides(cells, amplitude, shortest, seed, ratios) + list(overrides), profiles=True)
+    for r in res["rows"]:
+        r["spacing_current"] = r["spacing"] / r["h_over_H_flat"] if r["spacing"] else None
+    res["width"] = ROUGH_WIDTH
+    return res
 
 
 #: the energetic threshold's path (flat-layer ratios): up past the snap, then down in steps of 0.05
@@ -257,6 +315,38 @@ def figure(result, path):
     _save(fig, path)
 
 
+def rough_figure(result, path):
+    """The rough strip: creases and their spacing, their depth, and the surface at three loads."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = result["rows"]
+    r = np.array([x["h_over_H_flat"] for x in rows])
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
+    ax[0].plot(r, [x["creases"] for x in rows], "o-", ms=3, label="creases in the strip")
+    ax[0].set_xlabel("flat-layer thickness ratio h/H")
+    ax[0].set_ylabel("creases")
+    sp = ax[0].twinx()
+    sp.plot(r, [x["spacing_current"] if x["spacing_current"] else np.nan for x in rows], "s--", ms=3, color="C1")
+    sp.set_ylabel("mean spacing / current thickness", color="C1")
+    ax[1].plot(r, [x["depth_max"] for x in rows], "o-", ms=3)
+    ax[1].axvline(2.4, color="0.6", ls=":", label="HZS 2009 crease (incompressible)")
+    ax[1].set_xlabel("flat-layer thickness ratio h/H")
+    ax[1].set_ylabel("deepest crease (mesh units)")
+    ax[1].legend(fontsize=7)
+    hot = [i for i, x in enumerate(rows) if x["creases"] > 0]
+    pick = sorted({hot[0], hot[len(hot) // 2], hot[-1]}) if hot else [len(rows) - 1]
+    for i in pick:
+        x, y = result["profiles"][i]
+        ax[2].plot(x, y, lw=0.8, label=f"h/H {rows[i]['h_over_H_flat']:.2f}: {rows[i]['creases']} creases")
+    ax[2].set_xlabel("x (current, mesh units)")
+    ax[2].set_ylabel("top surface y")
+    ax[2].legend(fontsize=7)
+    _save(fig, path)
+
+
 def energy_figure(result, path):
     """dPi and the crease depth against the flat ratio along the unloading path."""
     rows = result["rows"]
@@ -284,9 +374,25 @@ def main(argv=None):
     ap.add_argument("--small", action="store_true", help="the coarse test version")
     ap.add_argument("--energetic", action="store_true",
                     help="the energetic threshold instead (up past the snap and back): energy.csv and a figure")
+    ap.add_argument("--rough", action="store_true",
+                    help="the 16-wide strip with a random cosine-series top instead: onset, spacing, depth")
+    ap.add_argument("--cells", type=int, nargs=2, default=[128, 8], help="--rough: the mesh")
+    ap.add_argument("--amplitude", type=float, default=0.002, help="--rough: largest offset of the top")
+    ap.add_argument("--shortest", type=float, default=1.0, help="--rough: shortest wavelength of the series")
+    ap.add_argument("--seed", type=int, default=1, help="--rough: seed of the series")
     ap.add_argument("--set", action="append", default=[], help="scene overrides KEY=VALUE")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if args.rough:
+        res = rough_path(args.cells, args.amplitude, args.shortest, args.seed, overrides=args.set)
+        out = Path(args.out)
+        write_csv(res["rows"], out / "crease.csv")
+        rough_figure(res, out / "figures" / "crease_rough.png")
+        on, before = res["onset"], res["before"]
+        log.info("first contact between h/H = %s and %s (flat-layer ratios); %s; %d dofs, %.1f s",
+                 before["h_over_H_flat"] if before else None, on["h_over_H_flat"] if on else None,
+                 res["message"], res["dofs"], res["wall_time_s"])
+        return
     if args.energetic:
         path = (ENERGY_UP_SMALL, ENERGY_DOWN_SMALL) if args.small else (None, None)
         res = energetic_threshold((["mesh.cells=[32, 8]"] if args.small else []) + args.set, *path)

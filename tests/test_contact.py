@@ -98,9 +98,26 @@ def test_projection_derivatives_match_finite_differences():
 def test_end_weights_share_a_slave_between_neighbouring_segments():
     # a straight surface: segment A ends where B starts; a slave near the node is shared
     xi_a = np.linspace(0.96, 1.04, 9)
-    phi_a, _ = end_weight(xi_a, 0.05)
-    phi_b, _ = end_weight(xi_a - 1.0, 0.05)
+    phi_a = end_weight(xi_a, 0.05)[0]
+    phi_b = end_weight(xi_a - 1.0, 0.05)[0]
     assert np.allclose(phi_a + phi_b, 1.0)
+
+
+def test_end_weights_are_smooth_so_the_energy_has_no_kink_at_the_ramp_ends():
+    """phi and phi' are continuous everywhere (phi' = 0 at both ends of each ramp); phi' and
+    phi'' are the derivatives of phi and phi' (central differences)."""
+    tol = 0.05
+    ends = np.array([-tol, tol, 1.0 - tol, 1.0 + tol])
+    for side in (-1e-9, 1e-9):
+        phi, dphi, _ = end_weight(ends + side, tol)
+        assert np.allclose(phi, [0.0, 1.0, 1.0, 0.0], atol=1e-8) and np.allclose(dphi, 0.0, atol=1e-6)
+    xi = np.concatenate([np.linspace(-0.049, 0.049, 7), np.linspace(0.951, 1.049, 7), [0.5]])
+    h = 1e-6
+    phi, dphi, d2phi = end_weight(xi, tol)
+    p, m = end_weight(xi + h, tol), end_weight(xi - h, tol)
+    assert np.allclose((p[0] - m[0]) / (2 * h), dphi, rtol=1e-6, atol=1e-6)
+    assert np.allclose((p[1] - m[1]) / (2 * h), d2phi, rtol=1e-5, atol=1e-4)
+    assert phi[-1] == 1.0 and dphi[-1] == 0.0 and d2phi[-1] == 0.0
 
 
 def test_smooth_pair_stiffness_in_the_end_ramps_is_the_derivative_of_the_force():

@@ -63,3 +63,30 @@ def test_the_crease_reopens_on_unloading_and_leaves_the_smooth_state(energetic):
     assert reopened and all(x["depth_max"] == 0 for x in reopened)
     # the unloaded surface is the smooth branch again: the same energy (no memory of the fold)
     assert r["smooth_mismatch"] < 1e-9
+
+
+@pytest.fixture(scope="module")
+def rough():
+    # the quick rough strip of validation/creasing.py: 16 wide, 64x8, a random cosine series top
+    # (amplitude 0.004, shortest wavelength 1)
+    return crease_layer.rough_path((64, 8), 0.004, 1.0, 1, ratios=[1.5, 2.0, 2.4, 2.5, 2.6])
+
+
+def test_a_rough_top_creases_in_several_places_with_closed_folds(rough):
+    """Flat to the analytic layer until the first fold, then creases at separate places of the
+    strip, each closed by contact; measured: first contact between 2.4 and 2.5, five creases
+    by 2.6 (their mean spacing 1.3 current thicknesses)."""
+    rows = rough["rows"]
+    assert rough["status"] == "ok", rough["message"]
+    before = [r for r in rows if r["creases"] == 0]
+    assert all(r["h_over_H"] == pytest.approx(r["h_over_H_flat"], rel=1e-4) for r in before)
+    on = rough["onset"]
+    assert on is not None and 2.4 < on["h_over_H_flat"] < 2.68  # below the smooth seed's nucleation
+    last = rows[-1]
+    xs = [float(x) for x in last["crease_x"].split(";")]
+    assert last["creases"] >= 3 and min(b - a for a, b in zip(xs, xs[1:])) > 1.0  # apart, not one fold's flanks
+    assert last["max_pressure"] > 0 and last["max_penetration"] < 1e-3
+    assert last["spacing_current"] == pytest.approx(last["spacing"] / last["h_over_H_flat"])
+    # the surface profile is the contact surface in order: x increases along it except inside the folds
+    x, y = rough["profiles"][-1]
+    assert len(x) == 2 * 64 + 1 and x[0] == pytest.approx(0.0, abs=1e-9) and x[-1] == pytest.approx(16.0)

@@ -42,6 +42,13 @@ QUICK = [([32, 8], 0.002)]
 #: (cells, amplitude) of the energetic threshold (load past the snap and back)
 ENERGY_FULL = [([32, 8], 0.004), ([32, 8], 0.002), ([32, 8], 0.001), ([64, 16], 0.002)]
 ENERGY_QUICK = [([32, 8], 0.002)]
+#: (cells, amplitude) of the rough strip (16 wide, a random cosine series of the top with shortest
+#: wavelength ROUGH_SHORTEST, seed 1): the onset at a defect that is the same on every mesh
+ROUGH_FULL = [([128, 8], 0.002), ([256, 16], 0.002), ([128, 8], 0.004), ([128, 8], 0.008)]
+ROUGH_QUICK = [([64, 8], 0.004)]
+ROUGH_SHORTEST = 1.0
+#: the quick rough strip's load points (flat-layer ratios)
+ROUGH_QUICK_RATIOS = [1.5, 2.0, 2.4, 2.5, 2.6]
 #: load points: thickness ratios of the flat layer, every 0.005 near the onset
 RATIOS = [1.5, 2.0, 2.3, 2.4, 2.5] + [round(2.55 + 0.005 * k, 3) for k in range(44)] + [2.8, 2.9, 3.0]
 
@@ -110,6 +117,26 @@ def run(out: Path, quick: bool = False) -> Report:
         energetic.append(((cells, a), e))
         # the creased state is favourable below the snap, and the reopened surface is the smooth state again
         ok = ok and th is not None and e["snap"] is not None and th < e["snap"] and e["smooth_mismatch"] < 1e-9
+    rough = []
+    for cells, a in ROUGH_QUICK if quick else ROUGH_FULL:
+        res = cl.rough_path(cells, a, ROUGH_SHORTEST, 1, ROUGH_QUICK_RATIOS if quick else None)
+        on, before, last = res["onset"], res["before"], res["rows"][-1]
+        flat_err = abs(res["rows"][0]["h_over_H"] / 1.5 - 1.0)
+        rows.append({"series": f"{cells[0]}x{cells[1]} Q2 rough", "cells": f"{cells[0]}x{cells[1]}", "amplitude": a,
+                     "dofs": res["dofs"], "flat_check_error": flat_err,
+                     "onset_below": before["h_over_H_flat"] if before else float("nan"),
+                     "onset_at": on["h_over_H_flat"] if on else float("nan"),
+                     "onset_volume_ratio": on["h_over_H"] if on else float("nan"),
+                     "onset_depth": on["depth_max"] if on else float("nan"),
+                     "end_ratio": last["h_over_H"], "end_depth": last["depth_max"], "end_creases": last["creases"],
+                     "status": res["message"], "wall_time_s": res["wall_time_s"]})
+        rough.append(rows[-1])
+        ok = ok and flat_err < 2e-3 and on is not None and 2.0 < on["h_over_H_flat"] < 2.68
+    # a larger defect nucleates earlier; the two meshes of the same defect agree to one load step (0.05)
+    by_amp = sorted((r for r in rough if r["cells"] == "128x8"), key=lambda r: r["amplitude"])
+    ok = ok and all(a["onset_at"] >= b["onset_at"] for a, b in zip(by_amp, by_amp[1:]))
+    same = [r["onset_at"] for r in rough if r["amplitude"] == 0.002]
+    ok = ok and (len(same) < 2 or abs(same[0] - same[1]) <= 0.05 + 1e-9)
     from splitgel.equilibrium.wrinkling import drained_threshold
     from splitgel.material.params import Gel
 
@@ -126,5 +153,11 @@ def run(out: Path, quick: bool = False) -> Report:
                "; ".join(f"{c[0]}x{c[1]} a = {a:g}: {_num(e['threshold']):.3f}"
                          f" (snap at {e['snap']}, reopens below {e['opens_below']}, {e['wall_time_s']:.0f} s)"
                          for (c, a), e in energetic) + ". "
-               "Hong, Zhao & Suo 2009 (incompressible): crease 2.4 (energetic), wrinkle 3.4.")
+               "Rough strip (16 wide, a random cosine series of the top, shortest wavelength "
+               f"{ROUGH_SHORTEST:g}, seed 1; rows 'rough'), first contact between: " +
+               "; ".join(f"{r['cells']} a = {r['amplitude']:g}: {r['onset_below']:.2f} - {r['onset_at']:.2f} "
+                         f"({r['end_creases']} creases at {r['end_ratio']:.3f}, {r['wall_time_s']:.0f} s)"
+                         for r in rough) + ". "
+               "Hong, Zhao & Suo 2009 (incompressible): crease 2.4 (energetic), wrinkle 3.4; the undrained gel is "
+               "that incompressible solid, so 2.4 bounds the drained energetic threshold from above.")
     return Report(NAME, rows, summary, bool(ok))

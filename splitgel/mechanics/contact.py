@@ -127,19 +127,25 @@ def xi_derivatives(xs, xa, xb):
 
 
 def end_weight(xi, tol):
-    """Partition-of-unity weight of a segment at projection ``xi``, and its derivative.
+    """Partition-of-unity weight of a segment at projection ``xi``, and its first two derivatives.
 
-    1 inside ``[tol, 1 - tol]``, falling linearly to 0 over ``[-tol, tol]`` and
-    ``[1 - tol, 1 + tol]``: at the node between two segments of a straight surface the
-    weights of the two add up to 1, so a slave slides from one to the next without a
-    jump of the energy (a minimum-gap choice of one segment would jump).
+    1 inside ``[tol, 1 - tol]``, falling to 0 over ``[-tol, tol]`` and ``[1 - tol, 1 + tol]``
+    along the smoothstep ``3 t^2 - 2 t^3``: at the node between two segments of a straight
+    surface the weights of the two add up to 1, so a slave slides from one to the next
+    without a jump of the energy (a minimum-gap choice of one segment would jump), and
+    with zero slope at both ends of a ramp the energy has no kink there either.  (Linear
+    ramps put kinks in the energy at ``xi = +-tol``; an energy descent can stop on such a
+    kink with a residual that no step lowers.)
     """
     lo = np.clip((xi + tol) / (2 * tol), 0.0, 1.0)
     hi = np.clip((1.0 + tol - xi) / (2 * tol), 0.0, 1.0)
-    phi = np.minimum(lo, hi)
-    dphi = np.where(lo < hi, np.where((lo > 0) & (lo < 1), 1.0 / (2 * tol), 0.0),
-                    np.where((hi > 0) & (hi < 1), -1.0 / (2 * tol), 0.0))
-    return phi, dphi
+    rising = lo < hi
+    t = np.where(rising, lo, hi)
+    dt = np.where(rising, 1.0, -1.0) / (2 * tol)
+    phi = t * t * (3.0 - 2.0 * t)
+    dphi = 6.0 * t * (1.0 - t) * dt
+    d2phi = np.where((t > 0) & (t < 1), (6.0 - 12.0 * t) * dt * dt, 0.0)
+    return phi, dphi, d2phi
 
 
 def smooth_penalty_terms(xs, xa, xb, sign, weight, eps, tol):
@@ -150,7 +156,7 @@ def smooth_penalty_terms(xs, xa, xb, sign, weight, eps, tol):
     """
     g, dg, d2g = gap_derivatives(xs, xa, xb, sign)
     xi, dxi, d2xi = xi_derivatives(xs, xa, xb)
-    phi, dphi = end_weight(xi, tol)
+    phi, dphi, d2phi = end_weight(xi, tol)
     gm = np.minimum(g, 0.0)
     k = np.asarray(weight, float) * float(eps)
     on = (g < 0.0).astype(float)
@@ -159,7 +165,8 @@ def smooth_penalty_terms(xs, xa, xb, sign, weight, eps, tol):
     outer = np.einsum("ni,nj->nij", dg, dxi)
     K = ((k * phi * on)[:, None, None] * np.einsum("ni,nj->nij", dg, dg) + (k * phi * gm)[:, None, None] * d2g
          + (k * dphi * gm)[:, None, None] * (outer + outer.transpose(0, 2, 1))
-         + (0.5 * k * dphi * gm**2)[:, None, None] * d2xi)
+         + (0.5 * k * dphi * gm**2)[:, None, None] * d2xi
+         + (0.5 * k * d2phi * gm**2)[:, None, None] * np.einsum("ni,nj->nij", dxi, dxi))
     return E, f, K, g, phi
 
 
@@ -297,8 +304,12 @@ class SelfContact:
                                                self.weight[slave], self.eps, self.xi_tol)
         nodes = np.stack([slave, a, b], axis=1)  # (n, 3)
         dofs = (2 * nodes[:, :, None] + np.arange(2)).reshape(-1, 6)
-        self.last = {"pairs": int(slave.size), "max_pressure": float(self.eps * max(0.0, -g.min())),
-                     "max_penetration": float(max(0.0, -g.min()))}
+        # a slave's penetration: its pairs' gaps weighted by their end weights (a pair at the far
+        # end of its ramp, weight 0, is inert however deep it seems)
+        pen = np.zeros(self.X.shape[1])
+        np.add.at(pen, slave, phi * np.maximum(0.0, -g))
+        self.last = {"pairs": int(slave.size), "max_pressure": float(self.eps * pen.max()),
+                     "max_penetration": float(pen.max())}
         return E, f, K, dofs, slave, g, phi
 
     def energy(self, u):

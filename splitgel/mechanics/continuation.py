@@ -22,6 +22,9 @@ from ..errors import NumericalFailure
 log = logging.getLogger(__name__)
 
 _UNITS = {"T": "K", "mu": "kT"}
+#: linear solves of the energy descent at the last try before a path stops (ten times
+#: splitgel.mechanics.gel_mechanics.RELAX_SOLVES: it runs only where the path would end)
+LAST_RESORT_SOLVES = 3000
 
 
 class ContinuationStopped(NumericalFailure):
@@ -96,10 +99,10 @@ def sweep(mech, targets, param="T", mu=0.0, T=None, start=None, u0=None, dT0=0.5
     if start is None:
         raise ValueError("sweep needs a start value (or mech.T_ref)")
 
-    def solve_at(value, guess):
+    def solve_at(value, guess, relax_solves=None):
         if param == "T":
-            return mech.solve(mu=mu, T=value, u0=guess)
-        return mech.solve(mu=value, T=T, u0=guess)
+            return mech.solve(mu=mu, T=value, u0=guess, relax_solves=relax_solves)
+        return mech.solve(mu=value, T=T, u0=guess, relax_solves=relax_solves)
 
     cur = float(start)
     res = solve_at(cur, u0)
@@ -120,8 +123,11 @@ def sweep(mech, targets, param="T", mu=0.0, T=None, start=None, u0=None, dT0=0.5
             if predictor and prev is not None and prev[0] != cur:
                 guesses.insert(0, u + (u - prev[1]) * (trial - cur) / (cur - prev[0]))
             why = ""
+            # at the smallest step, where the path would otherwise stop, a snap's energy descent
+            # (contact.relax, mechanics.snap) may creep on for longer: the energy is flat there
+            last_try = abs(trial - cur) / 2.0 < dT_min
             for guess in guesses:
-                r = solve_at(trial, guess)
+                r = solve_at(trial, guess, LAST_RESORT_SOLVES if last_try else None)
                 if r.converged:
                     Jn = _cell_J(mech, r.u)
                     jump = float(np.max(np.abs(Jn / J - 1.0)))

@@ -46,6 +46,8 @@ _INTORDER = {("quad", 1): 2, ("quad", 2): 4, ("simplex", 1): 2, ("simplex", 2): 
 #: drained tangent (SuperLU's: 0.1, :class:`~splitgel.mechanics.newton.FactorCache`); the coupled
 #: step's value, whose reasoning (a factorisation costs about 30 back-substitutions) holds here too
 DRAINED_KEPT_RATE_PARDISO = 0.3
+#: linear solves of the energy descent that retries a failed Newton (contact.relax, snap)
+RELAX_SOLVES = 300
 
 
 class GelMechanics:
@@ -482,7 +484,7 @@ class GelMechanics:
         u[self.dirichlet_dofs] = self.dirichlet_values
         return u
 
-    def solve(self, mu=0.0, T=None, u0=None, maxiter=None, looseness=1.0) -> NewtonResult:
+    def solve(self, mu=0.0, T=None, u0=None, maxiter=None, looseness=1.0, relax_solves=None) -> NewtonResult:
         """Newton solve of the equilibrium at (mu, T).
 
         Parameters
@@ -495,6 +497,11 @@ class GelMechanics:
         looseness : float
             Stop at ``looseness`` times the tolerances (>= 1): an inexact solve, for an
             outer iteration that only needs the equilibrium to its own current accuracy.
+        relax_solves : int, optional
+            Linear solves the energy descent may take where it retries a failed Newton
+            (default :data:`RELAX_SOLVES`).  Near a limit point the energy is flat along
+            the snap's mode and the descent creeps; a static path that would otherwise
+            stop there gives it more (:func:`splitgel.mechanics.continuation.sweep`).
 
         Returns
         -------
@@ -533,7 +540,7 @@ class GelMechanics:
             with np.errstate(invalid="ignore", divide="ignore"):
                 res2 = descend(lambda v: self.energy(v, mu, T), lambda v: self.residual(v, mu, T), tangent,
                                self.solve_linear, u, self.free, looseness * self.rtol * self.force_scale,
-                               looseness * self.du_tol, max_step=0.25 * step)
+                               looseness * self.du_tol, maxiter=relax_solves or RELAX_SOLVES, max_step=0.25 * step)
             res2.iterations += res.iterations
             res2.factorizations += res.factorizations
             res2.linear_solves += res.linear_solves
