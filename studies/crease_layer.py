@@ -30,11 +30,29 @@ the threshold is where dPi changes sign.  Below it the crease is metastable and,
 mesh, survives a little further down before it opens (its size pinned by the surface
 cells).
 
+HZS's number bounds this one from above.  Undrained (no solvent moves), every material
+point keeps its J, so the gel is the incompressible neo-Hookean network
+``Nv/2 (F:F - 3) + const`` with ``det F = J0``; writing ``F = G F_flat`` with the flat
+state's stretches (lam0, lam0 h/H, lam0), ``G`` is an isochoric plane-strain deformation of
+an incompressible neo-Hookean solid pre-stretched in the ratio h/H, and HZS's crease
+condition (a plane-strain compression of 0.35, a stretch ratio 1/0.65^2 = 2.37) is
+``h/H = 2.4``.  The drained gel at the same mu minimises the same energy over more
+fields (J free), the flat state being common to both: so its creased state is at least
+as favourable, and its energetic threshold is at most 2.4.
+
+A rough top (:func:`rough_path`): a strip 16 dry thicknesses wide whose top is a seeded
+random cosine series (``imperfection.shortest``: wavelengths down to a stated length,
+even about the symmetry sides), the same surface on every mesh.  Its creases nucleate
+one by one at the surface's weakest places; the first contact, the number of creases,
+their spacing and depth are measured against h/H.
+
 Scene: studies/crease_layer.toml.  Run: ``python studies/crease_layer.py [--small] [--energetic | --rough] [--out DIR]``
 writes the run folder (``splitgel run`` files) plus ``crease.csv`` (one row per load point:
 h/H, contact pairs, creases, depth, spacing) and ``figures/crease_layer.png``; with
 ``--energetic``, ``energy.csv`` (one row per unloading point: h/H, dPi, depth, contact
-pairs) and ``figures/crease_energy.png`` instead.
+pairs) and ``figures/crease_energy.png`` instead; with ``--rough`` (``--cells``,
+``--amplitude``, ``--shortest``, ``--seed``), the rough strip's ``crease.csv`` and
+``figures/crease_rough.png`` (creases, spacing, depth and the top surface at three loads).
 """
 
 from __future__ import annotations

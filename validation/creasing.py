@@ -19,15 +19,22 @@ numbers:
 Rows: one per (mesh, amplitude) with the bracket of the onset (the last load point
 without contact and the first with), the crease depth at the end, and the run time.
 The onset is extrapolated linearly in the amplitude to a = 0 from the two smallest
-amplitudes.  Acceptance: the flat-layer check to 0.2 %, every run creases with an
-onset inside 2.0 < h/H < 3.6, and the energetic threshold exists below the snap with the
-reopened surface back on the smooth state (its energy to 1e-9).
+amplitudes.  Rows 'rough': a strip 16 dry thicknesses wide whose top is a seeded random
+cosine series with wavelengths down to 1 (``imperfection.shortest``), the same defect on
+every mesh, so its onset can be refined: amplitudes 0.001-0.008 on 128x8 and 0.002 on
+256x16, the onsets fitted to Koiter's law ``r0 - C a^(2/3)``.  Acceptance: the flat-layer
+check to 0.2 %, every run creases with an onset inside 2.0 < h/H < 3.6, and the
+energetic threshold exists below the snap with the reopened surface back on the smooth
+state (its energy to 1e-9); every rough strip creases below the smooth seed's onset
+(2.68), earlier for a larger defect, with the two meshes within one load step (0.05).
 """
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from splitgel.report import Report
 
@@ -44,7 +51,7 @@ ENERGY_FULL = [([32, 8], 0.004), ([32, 8], 0.002), ([32, 8], 0.001), ([64, 16], 
 ENERGY_QUICK = [([32, 8], 0.002)]
 #: (cells, amplitude) of the rough strip (16 wide, a random cosine series of the top with shortest
 #: wavelength ROUGH_SHORTEST, seed 1): the onset at a defect that is the same on every mesh
-ROUGH_FULL = [([128, 8], 0.002), ([256, 16], 0.002), ([128, 8], 0.004), ([128, 8], 0.008)]
+ROUGH_FULL = [([128, 8], 0.001), ([128, 8], 0.002), ([256, 16], 0.002), ([128, 8], 0.004), ([128, 8], 0.008)]
 ROUGH_QUICK = [([64, 8], 0.004)]
 ROUGH_SHORTEST = 1.0
 #: the quick rough strip's load points (flat-layer ratios)
@@ -137,6 +144,15 @@ def run(out: Path, quick: bool = False) -> Report:
     ok = ok and all(a["onset_at"] >= b["onset_at"] for a, b in zip(by_amp, by_amp[1:]))
     same = [r["onset_at"] for r in rough if r["amplitude"] == 0.002]
     ok = ok and (len(same) < 2 or abs(same[0] - same[1]) <= 0.05 + 1e-9)
+    koiter = ""
+    if len(by_amp) >= 3:
+        # Koiter's law of an imperfect subcritical bifurcation: onset = r0 - C a^(2/3)
+        w = np.array([r["amplitude"] for r in by_amp]) ** (2.0 / 3.0)
+        mid = np.array([0.5 * (r["onset_below"] + r["onset_at"]) for r in by_amp])
+        C, r0 = np.polyfit(-w, mid, 1)
+        koiter = (f" Fitted to Koiter's onset = r0 - C a^(2/3) (128x8, bracket midpoints): r0 = {r0:.3f}, C = {C:.1f},"
+                  f" largest misfit {np.max(np.abs(r0 - C * w - mid)):.3f}; h/H = 2.4 at a = "
+                  f"{((r0 - 2.4) / C) ** 1.5:.4f}.")
     from splitgel.equilibrium.wrinkling import drained_threshold
     from splitgel.material.params import Gel
 
@@ -157,7 +173,7 @@ def run(out: Path, quick: bool = False) -> Report:
                f"{ROUGH_SHORTEST:g}, seed 1; rows 'rough'), first contact between: " +
                "; ".join(f"{r['cells']} a = {r['amplitude']:g}: {r['onset_below']:.2f} - {r['onset_at']:.2f} "
                          f"({r['end_creases']} creases at {r['end_ratio']:.3f}, {r['wall_time_s']:.0f} s)"
-                         for r in rough) + ". "
+                         for r in rough) + "." + koiter + " "
                "Hong, Zhao & Suo 2009 (incompressible): crease 2.4 (energetic), wrinkle 3.4; the undrained gel is "
                "that incompressible solid, so 2.4 bounds the drained energetic threshold from above.")
     return Report(NAME, rows, summary, bool(ok))

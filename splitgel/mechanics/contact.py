@@ -14,11 +14,14 @@ through a segment that does not contain it.  For a slave ``x_s`` and a segment
                                 that g > 0 outside the body)
 
 and a penetrating pair (``g < 0`` and ``-g`` below the search depth) stores the
-energy ``w_s eps g^2 / 2``: ``w_s`` is the slave's tributary length in the mesh
-state, so ``p = -eps g`` is the contact pressure (kT/nu, force per length per
-unit out-of-plane depth).  The residual is the energy's gradient and the
-tangent its Hessian, both exact for a fixed set of pairs (the pairs are searched
-anew at every evaluation; switching pairs is the penalty method's usual kink):
+energy ``phi(xi) w_s eps g^2 / 2``: ``w_s`` is the slave's tributary length in the
+mesh state, so ``p = -eps g`` is the contact pressure (kT/nu, force per length per
+unit out-of-plane depth), and ``phi`` the segment's end weight (:func:`end_weight`,
+smooth, so that a slave passing from one segment to the next leaves the energy C1).
+The residual is the energy's gradient and the tangent its Hessian, both exact for a
+fixed set of pairs (the pairs are searched anew at every evaluation; a pair enters at
+``g = 0`` or at the end of a ramp, where its energy and force vanish, or by the facing
+test, which is not smooth):
 
     dg/dr = s Q d / L,   dg/dd = -s (Q r / L + c d / L^3),   c = (Q d) . r
     d2g/dr dd = s (Q / L - Q d d^T / L^3)
