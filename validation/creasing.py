@@ -78,6 +78,20 @@ def extrapolate(amplitudes, onsets, power):
     return (o1 * w2 - o2 * w1) / (w2 - w1)
 
 
+def _path_row(series, cells, a, res, status):
+    """One report row of a loading path: the onset bracket in the load's own measure (the flat
+    layer's ratio at the load point's mu; NaN if nothing creased) and the end state."""
+    on, before, last = res["onset"], res["before"], res["rows"][-1]
+    return {"series": series, "cells": f"{cells[0]}x{cells[1]}", "amplitude": a, "dofs": res["dofs"],
+            "flat_check_error": abs(res["rows"][0]["h_over_H"] / 1.5 - 1.0),
+            "onset_below": before["h_over_H_flat"] if before else float("nan"),
+            "onset_at": on["h_over_H_flat"] if on else float("nan"),
+            "onset_volume_ratio": on["h_over_H"] if on else float("nan"),
+            "onset_depth": on["depth_max"] if on else float("nan"),
+            "end_ratio": last["h_over_H"], "end_depth": last["depth_max"], "end_creases": last["creases"],
+            "status": status, "wall_time_s": res["wall_time_s"]}
+
+
 def run(out: Path, quick: bool = False) -> Report:
     cl = _study()
     mu = "[" + ", ".join(f"{cl.layer_mu(r):.8f}" for r in RATIOS) + "]"
@@ -86,20 +100,9 @@ def run(out: Path, quick: bool = False) -> Report:
         sets = [f"mesh.cells={cells}", f"imperfection.amplitude={a}", "output.xdmf=false", "output.figures=false"]
         sets = (cl.SMALL + sets[1:]) if quick else sets + [f"load.mu={mu}"]
         res = cl.crease_path(sets)
-        on, before = res["onset"], res["before"]
-        flat_err = abs(res["rows"][0]["h_over_H"] / 1.5 - 1.0)
-        last = res["rows"][-1]
-        # the onset bracket in the load's own measure: the flat layer's ratio at the load point's mu
-        row = {"series": f"{cells[0]}x{cells[1]} Q2", "cells": f"{cells[0]}x{cells[1]}", "amplitude": a,
-               "dofs": res["dofs"], "flat_check_error": flat_err,
-               "onset_below": before["h_over_H_flat"] if before else float("nan"),
-               "onset_at": on["h_over_H_flat"] if on else float("nan"),
-               "onset_volume_ratio": on["h_over_H"] if on else float("nan"),
-               "onset_depth": on["depth_max"] if on else float("nan"),
-               "end_ratio": last["h_over_H"], "end_depth": last["depth_max"], "end_creases": last["creases"],
-               "status": res["status"], "wall_time_s": res["wall_time_s"]}
+        row = _path_row(f"{cells[0]}x{cells[1]} Q2", cells, a, res, res["status"])
         rows.append(row)
-        ok = ok and flat_err < 2e-3 and on is not None and 2.0 < on["h_over_H_flat"] < 3.6
+        ok = ok and row["flat_check_error"] < 2e-3 and 2.0 < row["onset_at"] < 3.6
     ext = ""
     same = sorted([r for r in rows if r["cells"] == "64x16" and r["onset_at"] == r["onset_at"]
                    and not r["series"].endswith("energetic")],
@@ -127,18 +130,9 @@ def run(out: Path, quick: bool = False) -> Report:
     rough = []
     for cells, a in ROUGH_QUICK if quick else ROUGH_FULL:
         res = cl.rough_path(cells, a, ROUGH_SHORTEST, 1, ROUGH_QUICK_RATIOS if quick else None)
-        on, before, last = res["onset"], res["before"], res["rows"][-1]
-        flat_err = abs(res["rows"][0]["h_over_H"] / 1.5 - 1.0)
-        rows.append({"series": f"{cells[0]}x{cells[1]} Q2 rough", "cells": f"{cells[0]}x{cells[1]}", "amplitude": a,
-                     "dofs": res["dofs"], "flat_check_error": flat_err,
-                     "onset_below": before["h_over_H_flat"] if before else float("nan"),
-                     "onset_at": on["h_over_H_flat"] if on else float("nan"),
-                     "onset_volume_ratio": on["h_over_H"] if on else float("nan"),
-                     "onset_depth": on["depth_max"] if on else float("nan"),
-                     "end_ratio": last["h_over_H"], "end_depth": last["depth_max"], "end_creases": last["creases"],
-                     "status": res["message"], "wall_time_s": res["wall_time_s"]})
+        rows.append(_path_row(f"{cells[0]}x{cells[1]} Q2 rough", cells, a, res, res["message"]))
         rough.append(rows[-1])
-        ok = ok and flat_err < 2e-3 and on is not None and 2.0 < on["h_over_H_flat"] < 2.68
+        ok = ok and rows[-1]["flat_check_error"] < 2e-3 and 2.0 < rows[-1]["onset_at"] < 2.68
     # a larger defect nucleates earlier; the two meshes of the same defect agree to one load step (0.05)
     by_amp = sorted((r for r in rough if r["cells"] == "128x8"), key=lambda r: r["amplitude"])
     ok = ok and all(a["onset_at"] >= b["onset_at"] for a, b in zip(by_amp, by_amp[1:]))
