@@ -71,3 +71,29 @@ def test_mu_path_and_step_growth():
         assert np.allclose(mech.cell_fields(res.u, v, 300.0)["J"], free_J(300.0, 1.5, 100.0, mu=v), rtol=1e-8)
     # growing steps: far fewer solves than the 100 of a fixed first step
     assert len(calls) < 30
+
+
+def test_the_last_try_before_a_path_stops_gives_the_snap_descent_its_long_budget():
+    """Steps halve while Newton fails; only the try at the smallest step (the last before the
+    path stops at a limit point) asks for LAST_RESORT_SOLVES descent solves, the others for
+    the mechanics' own budget; a solve that then converges lets the path go on."""
+    from splitgel.mechanics.continuation import LAST_RESORT_SOLVES
+
+    mech = _mech(free_J(300.0, 2.0, 100.0), 300.0)
+    orig = mech.solve
+    asked = []
+
+    def failing_until_last_try(*a, relax_solves=None, **k):
+        res = orig(*a, **k)
+        asked.append(relax_solves)
+        if len(asked) > 1 and relax_solves is None:  # the start converges; every normal retry fails
+            res.converged = False
+            res.message = "made to fail"
+        return res
+
+    mech.solve = failing_until_last_try
+    out = list(sweep(mech, [-0.002], param="mu", T=300.0, start=0.0, dT0=1e-3, dT_min=2e-4, predictor=False))
+    assert [v for v, _ in out] == [-0.002]
+    # 1e-3 and 5e-4 fail with the normal budget; at 2.5e-4 halving would go below dT_min: the long budget
+    assert asked[:4] == [None, None, None, LAST_RESORT_SOLVES]
+    assert all(a in (None, LAST_RESORT_SOLVES) for a in asked)
