@@ -88,9 +88,10 @@ def surface_offsets(mesh, facets, amplitude: float, wavelength: float = 0.0, axi
     ``amplitude cos(2 pi s / wavelength)``.  With ``wavelength = 0`` it is random: a seeded
     uniform value in [-amplitude, amplitude] per node, or, with ``shortest > 0``, a seeded
     random cosine series of ``s`` (:func:`random_cosine_series`), the same surface on every
-    mesh: per-node offsets are a defect whose slope grows as the mesh is refined.  With ``depth > 0`` a node at distance
-    ``d < depth`` from the nearest surface node moves with it, by the factor ``1 - d/depth``,
-    so that the cells under the surface are not sheared by a full offset in their top row.
+    mesh (per-node offsets are a defect whose slope grows as the mesh is refined).  With
+    ``depth > 0`` a node at distance ``d < depth`` from the nearest surface node moves with
+    it, by the factor ``1 - d/depth``, so that the cells under the surface are not sheared
+    by a full offset in their top row.
 
     Parameters
     ----------
@@ -136,8 +137,8 @@ def random_cosine_series(s, interval, amplitude: float, shortest: float, seed: i
     wavelengths ``2 W / k`` from ``2 W`` down to ``shortest``, and the ``c_k`` are uniform
     in [-1, 1].  Every term is even about both ends, as symmetry sides there need (the
     mirrored surface stays smooth).  ``A`` scales the largest offset on a fixed sampling of
-    the interval (64 points per mode, at least 4096) to ``amplitude``,
-    so the surface is the same whatever mesh samples it.
+    the interval (64 points per mode, at least 4096) to ``amplitude``, so the surface is the
+    same whatever mesh samples it.
     """
     s0, s1 = float(interval[0]), float(interval[1])
     W = s1 - s0
