@@ -343,7 +343,7 @@ def rough_figure(result, path):
     rows = result["rows"]
     r = np.array([x["h_over_H_flat"] for x in rows])
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
-    ax[0].plot(r, [x["creases"] for x in rows], "o-", ms=3, label="creases in the strip")
+    ax[0].plot(r, [x["creases"] for x in rows], "o-", ms=3)
     ax[0].set_xlabel("flat-layer thickness ratio h/H")
     ax[0].set_ylabel("creases")
     sp = ax[0].twinx()
