@@ -87,6 +87,6 @@ def test_a_rough_top_creases_in_several_places_with_closed_folds(rough):
     assert last["creases"] >= 3 and min(b - a for a, b in zip(xs, xs[1:])) > 1.0  # apart, not one fold's flanks
     assert last["max_pressure"] > 0 and last["max_penetration"] < 1e-3
     assert last["spacing_current"] == pytest.approx(last["spacing"] / last["h_over_H_flat"])
-    # the surface profile is the contact surface in order: x increases along it except inside the folds
+    # the profile is the whole contact surface (Q2: two segments a cell), from one symmetry side to the other
     x, y = rough["profiles"][-1]
     assert len(x) == 2 * 64 + 1 and x[0] == pytest.approx(0.0, abs=1e-9) and x[-1] == pytest.approx(16.0)
