@@ -190,7 +190,8 @@ DEFAULTS: dict[str, dict[str, tuple]] = {
         "depth": (0.0, "largest penetration (mesh lengths) still taken as contact; 0 = twice the longest "
                        "surface segment"),
         "relax": (True, "a load step whose Newton solve fails is retried by a damped Newton descent of the "
-                        "energy (to the next stable state: the snap of a crease; splitgel.mechanics.relax)"),
+                        "energy (to the next stable state: the snap of a crease; splitgel.mechanics.relax), of "
+                        "at most 300 linear solves, 3000 at a static path's smallest step before it would stop"),
     },
     "output": {
         "probes": ({}, "named points (mesh coordinates) whose histories are recorded"),
