@@ -133,7 +133,7 @@ def crease_path(overrides=(), out=None, profiles=False):
     scene = load_scene(SCENE, list(overrides))
     width = scene["mesh"]["size"][0]
     t0 = time.perf_counter()
-    rows, status, message, dofs, shapes = [], "ok", "done", None, []
+    rows, status, message, dofs, shapes, chain = [], "ok", "done", None, [], None
     if out is None:
         points = static_points(scene)
     else:
@@ -147,7 +147,8 @@ def crease_path(overrides=(), out=None, profiles=False):
                    "newton": pt["result"].iterations, **measure(mech, pt["u"], width)}
             rows.append(row)
             if profiles:
-                chain = surface_chain(mech.contact)
+                if chain is None:  # the surface's node order is the mesh's: found once
+                    chain = surface_chain(mech.contact)
                 shapes.append(tuple(mech.contact.positions(pt["u"])[:, chain]))
             log.info("mu %.6f h/H %.4f newton %d: %d pairs, %d creases, depth %.4f", row["mu"], ratio,
                      row["newton"], row["contact_pairs"], row["creases"], row["depth_max"])
@@ -194,12 +195,11 @@ def rough_path(cells=(128, 8), amplitude=0.002, shortest=1.0, seed=1, ratios=Non
     Returns
     -------
     dict
-        As :func:`crease_path` with ``profiles``; ``width``.
+        As :func:`crease_path` with ``profiles``.
     """
     res = crease_path(rough_overrides(cells, amplitude, shortest, seed, ratios) + list(overrides), profiles=True)
     for r in res["rows"]:
         r["spacing_current"] = r["spacing"] / r["h_over_H_flat"] if r["spacing"] else None
-    res["width"] = ROUGH_WIDTH
     return res
 
 

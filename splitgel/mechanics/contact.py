@@ -313,7 +313,7 @@ class SelfContact:
         np.add.at(pen, slave, phi * np.maximum(0.0, -g))
         self.last = {"pairs": int(slave.size), "max_pressure": float(self.eps * pen.max()),
                      "max_penetration": float(pen.max())}
-        return E, f, K, dofs, slave, g, phi
+        return E, f, K, dofs, slave, g, phi, pen
 
     def energy(self, u):
         """Penalty energy at ``u``."""
@@ -345,8 +345,7 @@ class SelfContact:
         if t is None:
             return np.zeros(0, int), np.zeros(0)
         # per slave: the pressure of its segments, shared by their end weights
-        p = np.zeros(self.X.shape[1])
-        np.add.at(p, t[4], t[6] * self.eps * np.maximum(0.0, -t[5]))
+        p = self.eps * t[7]
         nodes = np.unique(t[4])
         nodes = nodes[p[nodes] > 0]
         return nodes, p[nodes]
