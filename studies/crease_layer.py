@@ -430,10 +430,13 @@ def main(argv=None):
     else:
         log.info("onset: contact between h/H = %.4f and %.4f; %d dofs, %.1f s", before["h_over_H"] if before else 0.0,
                  on["h_over_H"], res["dofs"], res["wall_time_s"])
-    # the check: the layer is the analytic flat layer until the surface folds
+    # the check: the layer is the analytic flat layer until the surface folds (the first load
+    # point is h/H = 1.25 in the scene, 1.5 in --small)
     first = res["rows"][0]
-    flat = first["h_over_H"]
-    assert first["creases"] == 0 and abs(flat - 1.5) < 5e-3, flat
+    flat, want = first["h_over_H"], first["h_over_H_flat"]
+    if first["creases"] or abs(flat / want - 1.0) > 2e-3:
+        raise SystemExit(f"check failed: the first load point's h/H is {flat:.6f}, the flat layer's {want:.6f}")
+    log.info("check: the first load point's h/H %.6f is the flat layer's %.6f", flat, want)
 
 
 if __name__ == "__main__":

@@ -90,3 +90,10 @@ def test_a_rough_top_creases_in_several_places_with_closed_folds(rough):
     # the profile is the whole contact surface (Q2: two segments a cell), from one symmetry side to the other
     x, y = rough["profiles"][-1]
     assert len(x) == 2 * 64 + 1 and x[0] == pytest.approx(0.0, abs=1e-9) and x[-1] == pytest.approx(16.0)
+
+
+def test_the_study_script_runs_and_checks_the_flat_layer(tmp_path):
+    # the script's own check compares the first load point with the analytic flat layer at its mu
+    # (the shipped scene starts at h/H = 1.25, --small at 1.5; a fixed 1.5 failed the default run)
+    crease_layer.main(["--small", "--out", str(tmp_path / "r"), "--set", "load.mu=[-0.152903, -0.091888, -0.076612]"])
+    assert (tmp_path / "r" / "crease.csv").exists() and (tmp_path / "r" / "figures" / "crease_layer.png").exists()
