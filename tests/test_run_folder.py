@@ -109,6 +109,41 @@ def test_resume_accepts_flags_that_agree(finished, capsys):
     assert code == 0, err
 
 
+def test_resume_with_a_later_time_end_continues_a_finished_run(finished, tmp_path, capsys):
+    """A finished run continued past its end: its rows are kept, the new ones reach the new end,
+    and the answer there is the run made to that end at once (the one step that landed on the
+    former end differs, within the scheme's error); the next resume needs no flag."""
+    ref = read_history(finished / "history.csv")
+    code, err = _run(capsys, "--out", str(finished), "--resume", "--set", "time.end=0.04")
+    assert code == 0, err
+    got = read_history(finished / "history.csv")
+    n = len(ref["tbar"])
+    for col in ref:
+        np.testing.assert_array_equal(got[col][:n], ref[col], err_msg=col)
+    assert len(got["tbar"]) > n and np.all(np.diff(got["tbar"]) > 0)
+    assert got["tbar"][-1] == pytest.approx(0.04, rel=1e-12)
+    summary = json.loads((finished / "summary.json").read_text())
+    assert summary["status"] == "ok" and summary["resolved"]["time"]["end"] == 0.04
+    direct = tmp_path / "direct"
+    assert main(["run", M2, "--out", str(direct), "--quiet", *_sets("time.end=0.04")]) == 0
+    once = read_history(direct / "history.csv")
+    assert got["volume_ratio"][-1] == pytest.approx(once["volume_ratio"][-1], rel=1e-4)
+    assert got["volume_ratio"][-1] != once["volume_ratio"][-1]  # not the same run: one step differs
+    # the new end is the stored run's now: a plain resume agrees with it, an earlier end is refused
+    code, err = _run(capsys, "--out", str(finished), "--resume")
+    assert code == 0, err
+    code, err = _run(capsys, "--out", str(finished), "--resume", "--set", "time.end=0.03")
+    _one_line(code, err, "time.end (stored 0.04, given 0.03)")
+
+
+def test_api_resume_with_a_later_time_end(finished):
+    import splitgel
+
+    scene = splitgel.load_scene(M2, [*SETS, "time.end=0.03"])
+    run = splitgel.run(scene, out=finished, resume=True, quiet=True)
+    assert run.status == "ok" and run.history["tbar"].iloc[-1] == pytest.approx(0.03, rel=1e-12)
+
+
 def _corrupt_state(d):
     state = next((d / "checkpoint").glob("state-*.npz"))
     state.write_bytes(state.read_bytes()[:100])

@@ -146,6 +146,11 @@ def test_on_loss_stop_ends_the_path_at_the_first_loss(tmp_path):
     # it lies between the located fold itself (lambda_min = 0 there) and the next point, back
     # down the unstable middle branch; the path stopped right after it
     assert loss["from"] == pytest.approx(305.805063, abs=1e-5) and loss["to"] < loss["from"]
+    # the fold's mode is the homogeneous swelling: it spans the whole block (symmetry planes at
+    # 0, free faces at 1), largest where the displacement is, at the free corner
+    box = np.array(loss["region"]["box"])
+    assert loss["region"]["peak"] == pytest.approx([1.0, 1.0, 1.0])
+    assert np.all(box[1] == pytest.approx(1.0)) and np.all(box[0] < 0.51)
     assert summary["final"]["T"] == pytest.approx(loss["to"], abs=1e-9)
     assert summary["steps"] < full["steps"]  # the reported path goes on (to 310 K)
     assert full["status"] == "ok" and full["final"]["T"] == pytest.approx(310.0)

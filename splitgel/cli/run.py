@@ -38,7 +38,7 @@ def _read_text(path: Path) -> str:
 
 def _resume_scene(args, out: Path):
     """The stored resolved scene, after checking that SCENE and --set given agree with it."""
-    from ..run.checkpoint import read_manifest, scene_differences
+    from ..run.checkpoint import extended_end, read_manifest, scene_differences
     from ..scene.loader import resolve_text
 
     manifest = read_manifest(out / "checkpoint")
@@ -59,11 +59,14 @@ def _resume_scene(args, out: Path):
             given = resolve(stored["resolved"], args.overrides)
         else:
             given = resolve_text(text, path, [*stored.get("overrides", []), *args.overrides])
-        diffs = scene_differences(stored["resolved"], given)
+        diffs = scene_differences(stored["resolved"], given, extend=True)
         if diffs:
             raise InputError(f"--resume: the scene given differs from the one checkpointed in {out}: "
-                             f"would change {'; '.join(diffs)}. Leave out SCENE and --set to continue the "
-                             "stored run, or use --overwrite to start afresh")
+                             f"would change {'; '.join(diffs)}. Leave out SCENE and --set (but a later "
+                             "time.end) to continue the stored run, or use --overwrite to start afresh")
+        if extended_end(stored["resolved"], given) is not None:
+            # continued past its end: the run folder records the new end (RunDirectory)
+            return given, stored
     return stored["resolved"], stored
 
 

@@ -200,8 +200,23 @@ def flatten(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def scene_differences(stored: dict, given: dict) -> list[str]:
+def extended_end(stored: dict, given: dict) -> float | None:
+    """``given``'s ``time.end`` if it is later than ``stored``'s: a run continued past its former end.
+
+    It is the one difference a resume accepts (:func:`scene_differences` with ``extend``): the
+    steps already taken are those the longer run takes too, since a step's size never depends on
+    the end except for the last one, which lands on it and is accepted as any other step.
+    """
+    a = (stored.get("time") or {}).get("end")
+    b = (given.get("time") or {}).get("end")
+    ok = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (a, b))
+    return float(b) if ok and b > a else None
+
+
+def scene_differences(stored: dict, given: dict, extend: bool = False) -> list[str]:
     """Dotted keys whose values differ between two resolved scenes, as ``key (stored A, given B)``.
+
+    With ``extend`` a later ``time.end`` in ``given`` is no difference (:func:`extended_end`).
 
     A key the stored scene lacks is no difference when the given one has the value the key
     had before it existed: the stored run was made before the key existed, and a key is added
@@ -214,8 +229,11 @@ def scene_differences(stored: dict, given: dict) -> list[str]:
     a, b = flatten(json_safe(stored)), flatten(json_safe(given))
     base = {f"{sec}.{key}": json_safe(missing_value(sec, key)) for sec, keys in DEFAULTS.items() for key in keys}
     diffs = []
+    later = extend and extended_end(stored, given) is not None
     for k in sorted(set(a) | set(b)):
         if k not in a and k in b and k in base and b[k] == base[k]:
+            continue
+        if later and k == "time.end":
             continue
         if a.get(k, "<unset>") != b.get(k, "<unset>"):
             diffs.append(f"{k} (stored {a.get(k, '<unset>')!r}, given {b.get(k, '<unset>')!r})")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import logging
 import math
 import platform
 import time
@@ -21,6 +22,8 @@ import numpy as np
 
 from ..errors import InputError
 from .checkpoint import json_clean
+
+log = logging.getLogger(__name__)
 
 
 def versions() -> dict:
@@ -77,18 +80,26 @@ class RunDirectory:
         self._checkpoint_arrays = None
         if resume:
             arrays, manifest = checkpoint.read(self.path / "checkpoint")
-            diffs = checkpoint.scene_differences(manifest["scene"].get("resolved", {}), scene)
+            stored = manifest["scene"].get("resolved", {})
+            diffs = checkpoint.scene_differences(stored, scene, extend=True)
             if diffs:
                 raise InputError(f"--resume: {self.path} holds a run of another problem; would change "
-                                 f"{'; '.join(diffs)}. Resume with no SCENE or --set to continue the "
-                                 "stored run, or use --overwrite to start afresh")
+                                 f"{'; '.join(diffs)}. Resume with no SCENE or --set (but a later time.end) to "
+                                 "continue the stored run, or use --overwrite to start afresh")
+            end = checkpoint.extended_end(stored, scene)
             stored_mesh = manifest["scene"].get("mesh_file_sha256")
             if stored_mesh != self.source["mesh_file_sha256"]:
                 raise InputError(f"--resume: the mesh file {mesh_file} is not the one the run in "
                                  f"{self.path} started from (its content changed); use --overwrite to start afresh")
             self.checkpoint_meta, self._checkpoint_arrays = manifest["meta"], arrays
-            # the stored problem, so that a resumed run checkpoints the same source again
+            # the stored problem, so that a resumed run checkpoints the same source again; a run
+            # continued past its end records the new end as one more override, so that the next
+            # resume (from the command line too) resolves to it
             self.source = manifest["scene"]
+            if end is not None:
+                self.source = {**self.source, "resolved": checkpoint.json_safe(scene),
+                               "overrides": [*self.source.get("overrides", []), f"time.end={end!r}"]}
+                log.info("resuming with time.end = %g (was %g)", end, stored["time"]["end"])
         ensure_folder(self.path)
         ensure_folder(self.path / "figures")
 
