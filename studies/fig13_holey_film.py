@@ -21,19 +21,21 @@ orientation, and the opening (smallest width across the major axis over its cent
 degrees apart.  There is no contact in the model: the run stops at the first contact of a
 slit's faces, taken as an opening below ``CONTACT`` x the initial one.
 
-What comes out (docs/holey_film.md): at 283 K no slits form.  The holes close almost uniformly
-(aspect ratios below 1.06 at tbar 60, with the diamond's orientations), because the symmetric
-drained state loses stability only below 283 K on the coarse and shipped meshes (T_c = 278.6
-and 281.8 K); on the fine one its path ends at 283.56 K, so the converged onset lies at or above
-the paper's load.  Below a mesh's onset the holes snap into the diamond-plate slits, which the
-scene's dashpot (``time.viscosity = 1e-3``) lets the run follow (the quasi-static mechanics
-stalled at the instability, tbar ~31): at tbar 39.4 on the coarse mesh at 275 K and 40.4 on the
-shipped one at 279 K, about 8 tbar after the monitor's first loss.  Checked here: the solvent's
-conservation (``mass_error``) and the initial rims (round to the seed).
+What comes out (docs/holey_film.md): the onset of instability of the symmetric drained state
+moves up with the mesh (T_c = 278.6, 281.8, 284.0, 285.5, 286.5 K with 2 ... 6 cells along each
+quarter arc and out from each hole; not converged, extrapolated 288.5-296 K), so whether a mesh
+forms slits at the paper's 283 K depends on whether its onset lies above 283 K.  On the shipped
+mesh (5 x 5 x 2, T_c 285.5 K) it does: the symmetric state loses stability at tbar ~15 and the
+holes snap, in a cascade, into the diamond-plate slits, which the scene's dashpot
+(``time.viscosity = 1e-3``) lets the run follow (a quasi-static mechanics stalls at the first
+snap); the top face shows the pattern by tbar ~45, mid-thickness (nearer the bonded bottom)
+lags.  On the coarse and medium meshes (onsets below 283 K) the holes close almost uniformly at
+283 K; below their onsets they form the pattern (coarse at 275 K by tbar 39.4, the test's
+case).  Checked here: the solvent's conservation (``mass_error``) and the initial rims (round
+to the seed).
 
-    python studies/fig13_holey_film.py --out fig13/                   # the shipped 144-hex mesh
-    python studies/fig13_holey_film.py --out fig13/ --mesh coarse     # 64 hexes, about a minute
-    python studies/fig13_holey_film.py --out fig13/ --set bath.T=279.0    # below its onset: slits
+    python studies/fig13_holey_film.py --out fig13/                   # the shipped 400-hex mesh, ~15 min
+    python studies/fig13_holey_film.py --out fig13/ --mesh coarse --set bath.T=275.0   # 64 hexes, 1 min
 """
 
 from __future__ import annotations
@@ -52,11 +54,16 @@ SCENE = HERE / "holey_film.toml"
 #: the cell of the scene (docs/holey_film.md)
 SIDE, RADIUS, THICKNESS = 3.0, 1.0, 1.0
 #: the shipped meshes (docs/examples/gmsh_holey_cell.py --structured --arc A --radial R --layers L)
-MESHES = {"coarse": "holey_film_coarse.msh", "medium": "holey_film.msh", "fine": "holey_film_fine.msh"}
+#: (coarse 2 2 2, medium 3 3 2, shipped 5 5 2, fine 6 6 2: 64, 144, 400 and 576 hexes)
+MESHES = {"coarse": "holey_film_coarse.msh", "medium": "holey_film_medium.msh", "shipped": "holey_film.msh",
+          "fine": "holey_film_fine.msh"}
 #: a slit's faces are taken to touch when its opening falls below this fraction of the initial one
 CONTACT = 0.05
 #: the drained path of :func:`drained_onset` (K): 303 K (the mesh state) down to the chi fit's range
-ONSET_PATH = (299.0, 295.0, 291.0, 287.0, 285.0, 283.0, 281.0, 279.0, 277.0, 275.0)
+#: in steps of 0.5 K where the meshes' onsets lie (283.9-286.5 K on the finer ones; lambda_min
+#: falls steeply in the last kelvin before them)
+ONSET_PATH = (299.0, 295.0, 291.0, 287.0, 286.5, 286.0, 285.5, 285.0, 284.5, 284.0, 283.5, 283.0, 281.0,
+              279.0, 277.0, 275.0)
 #: the rim heights measured: the top face and mid-thickness
 HEIGHTS = {"top": THICKNESS, "mid": 0.5 * THICKNESS}
 
@@ -65,8 +72,8 @@ def measure(points, u, tol=0.03):
     """The four holes' shapes at the top and mid-thickness: ``{height: [HoleShape, ...]}``.
 
     ``tol`` is the relative distance from the radius within which a node is on a hole's wall: it
-    must exceed the seed's offsets (and stay below the first cell out from the wall, 0.13 on the
-    shipped meshes' grading).
+    must exceed the seed's offsets and stay below the first cell out from the wall (0.044 on the
+    finest of :data:`MESHES`, 0.061 on the shipped one).
     """
     from splitgel.analysis.holes import corner_holes, shapes_at
 
@@ -74,12 +81,13 @@ def measure(points, u, tol=0.03):
     return {k: shapes_at(points, u, centres, RADIUS, z, tol) for k, z in HEIGHTS.items()}
 
 
-def pattern(shapes) -> bool:
-    """Mutually perpendicular slits (aspect > 1.5, neighbours 90 +- 15 degrees) at every height."""
+def pattern(shapes, heights=None) -> bool:
+    """Mutually perpendicular slits (aspect > 1.5, neighbours 90 +- 15 degrees) at every height
+    of ``heights`` (default: all measured)."""
     from splitgel.analysis.holes import corner_holes, perpendicular_pattern
 
     _, pairs = corner_holes(SIDE)
-    return all(perpendicular_pattern(s, pairs) for s in shapes.values())
+    return all(perpendicular_pattern(s, pairs) for k, s in shapes.items() if heights is None or k in heights)
 
 
 def _row(t, shapes):
@@ -87,6 +95,10 @@ def _row(t, shapes):
     for k, ss in shapes.items():
         for i, s in enumerate(ss):
             row.update({f"{k}{i}.aspect": s.aspect, f"{k}{i}.angle": s.angle, f"{k}{i}.opening": s.opening})
+    # the top face is what the paper's Fig. 13 and the experiments show; near the bonded bottom
+    # the holes cannot deform, so mid-thickness lags: both are kept, and "pattern" asks for both
+    for k in shapes:
+        row[f"pattern.{k}"] = int(pattern(shapes, (k,)))
     row["pattern"] = int(pattern(shapes))
     return row
 
@@ -97,7 +109,8 @@ def run_film(scene, out: Path, contact: float = CONTACT) -> dict:
     Returns
     -------
     dict
-        ``t_pattern`` (first tbar with mutually perpendicular slits, None if never),
+        ``t_pattern`` (first tbar with mutually perpendicular slits at both heights, None if
+        never), ``t_pattern_top`` (the same at the top face alone),
         ``t_contact`` (first tbar at which a slit's opening fell below ``contact`` x its initial
         value, None if never: the run then went to ``time.end``), the final shapes,
         ``wall_time_s``, ``steps`` and the run's status.
@@ -108,7 +121,7 @@ def run_film(scene, out: Path, contact: float = CONTACT) -> dict:
     points = build_mesh(scene).p.T   # the mesh the run integrates on (imperfection included)
     imp = scene["imperfection"]
     tol = max(0.03, 2.0 * imp["amplitude"] / RADIUS) if imp["kind"] != "none" else 0.03
-    rows, first, t_pattern, t_contact = [], None, None, None
+    rows, first, t_pattern, t_contact, t_top = [], None, None, None, None
     t0 = time.perf_counter()
     gen = splitgel.simulate(scene, out=out, overwrite=out.exists())
     try:
@@ -120,6 +133,8 @@ def run_film(scene, out: Path, contact: float = CONTACT) -> dict:
             first = openings if first is None else first
             if t_pattern is None and row["pattern"]:
                 t_pattern = t
+            if t_top is None and row["pattern.top"]:
+                t_top = t
             if np.any(openings < contact * first):
                 t_contact = t
                 break
@@ -132,9 +147,10 @@ def run_film(scene, out: Path, contact: float = CONTACT) -> dict:
         w.writerows(rows)
     summary = splitgel.Run(out).summary
     last = rows[-1]
-    return {"t_pattern": t_pattern, "t_contact": t_contact, "t_end": last["tbar"], "steps": len(rows) - 1,
+    return {"t_pattern": t_pattern, "t_pattern_top": t_top, "t_contact": t_contact, "t_end": last["tbar"],
+            "steps": len(rows) - 1,
             "wall_time_s": wall, "status": summary["status"], "message": summary["message"],
-            "final": {k: v for k, v in last.items() if k != "tbar"}}
+            "final": {k: v for k, v in last.items() if k != "tbar" and not k.startswith("pattern")}}
 
 
 def drained_onset(mesh, out: Path, temps=ONSET_PATH, sets=()) -> dict:
@@ -240,9 +256,10 @@ def mises_maps(run_dir, png, n=4):
     return [float(t) for t, _, _ in frames]
 
 
-def shape_figure(holes_csv, png, t_pattern=None):
+def shape_figure(holes_csv, png, t_pattern=None, t_pattern_top=None):
     """Aspect ratios and orientations of the four holes (top face) against time (linear: the
-    slits form late, past tbar 30)."""
+    slits form late, past tbar 15), with the pattern's times (dashed: at the top face; solid:
+    at both heights)."""
     import pandas as pd
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -259,6 +276,8 @@ def shape_figure(holes_csv, png, t_pattern=None):
         a2.plot(h["tbar"], h[f"top{i}.angle"], label=f"hole {nm}")
     a1.axhline(1.5, color="k", lw=0.8, ls="--")
     for ax in (a1, a2):
+        if t_pattern_top:
+            ax.axvline(t_pattern_top, color="k", lw=0.8, ls="--")
         if t_pattern:
             ax.axvline(t_pattern, color="k", lw=0.8)
         ax.set_xlabel("tbar = D t / L^2 (L = thickness)")
@@ -270,7 +289,7 @@ def shape_figure(holes_csv, png, t_pattern=None):
     fig.savefig(png, dpi=120)
 
 
-def main(out_dir, mesh="medium", sets=None) -> dict:
+def main(out_dir, mesh="shipped", sets=None) -> dict:
     """Run the scene on one of :data:`MESHES`, measure, draw; return the numbers (``fig13.json``)."""
     import splitgel
 
@@ -292,7 +311,8 @@ def main(out_dir, mesh="medium", sets=None) -> dict:
     res["initial_aspect_max"] = float(max(h0[c] for c in h0.index if c.endswith(".aspect")))
     assert res["initial_aspect_max"] <= (RADIUS + seed) / (RADIUS - seed) + 1e-9, res["initial_aspect_max"]
     res["maps_tbar"] = mises_maps(out / f"run_{mesh}", out / f"fig13_mises_{mesh}.png")
-    shape_figure(out / f"run_{mesh}" / "holes.csv", out / f"fig13_holes_{mesh}.png", res["t_pattern"])
+    shape_figure(out / f"run_{mesh}" / "holes.csv", out / f"fig13_holes_{mesh}.png", res["t_pattern"],
+                 res["t_pattern_top"])
     (out / f"fig13_{mesh}.json").write_text(json.dumps(res, indent=1))
     return res
 
@@ -300,7 +320,7 @@ def main(out_dir, mesh="medium", sets=None) -> dict:
 def _cli(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="fig13", help="output folder")
-    p.add_argument("--mesh", choices=sorted(MESHES), default="medium")
+    p.add_argument("--mesh", choices=sorted(MESHES), default="shipped")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
     args = p.parse_args(argv)
     from splitgel.errors import InputError, NumericalFailure

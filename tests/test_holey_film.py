@@ -91,6 +91,18 @@ def test_pattern_criterion():
     assert not perpendicular_pattern([hs(1.4, 0.0), hs(2.0, 90.0), hs(2.0, 90.0), hs(2.0, 0.0)], pairs)
     assert not perpendicular_pattern([hs(2.0, 0.0), hs(2.0, 70.0), hs(2.0, 90.0), hs(2.0, 0.0)], pairs)
     assert perpendicular_pattern([hs(2.0, 10.0), hs(2.0, 95.0), hs(2.0, 95.0), hs(2.0, 10.0)], pairs)
+    # the study asks for it at each height and at both: the top face's slits with mid-thickness
+    # lagging (two holes at 1.3, as on the shipped mesh at 283 K) are the top's pattern only
+    import sys
+
+    sys.path.insert(0, str(ROOT / "studies"))
+    import fig13_holey_film as study
+
+    lagging = [hs(1.37, 0.0), hs(1.29, 90.0), hs(1.87, 90.0), hs(1.77, 0.0)]
+    row = study._row(1.0, {"top": diamond, "mid": lagging})
+    assert (row["pattern.top"], row["pattern.mid"], row["pattern"]) == (1, 0, 0)
+    assert study.pattern({"top": diamond, "mid": lagging}, ("top",))
+    assert study._row(1.0, {"top": diamond, "mid": diamond})["pattern"] == 1
 
 
 def test_shipped_coarse_cell_rims_are_regular_polygons():
@@ -151,6 +163,7 @@ def test_coarse_film_below_its_onset_forms_the_diamond_pattern(tmp_path):
     res = study.run_film(scene, tmp_path / "film")
     assert res["status"] == "ok" and res["t_contact"] is None
     assert res["t_pattern"] is not None and 36.0 < res["t_pattern"] < 40.0
+    assert res["t_pattern_top"] is not None and res["t_pattern_top"] <= res["t_pattern"]
     f = res["final"]
     for h in ("top", "mid"):
         assert min(f[f"{h}{i}.aspect"] for i in range(4)) > 1.5

@@ -1,24 +1,25 @@
-"""Fig. 13, the holey film: does the symmetric state lose stability at 283 K, and do slits form?
+"""Fig. 13, the holey film: where does the symmetric state lose stability, and do slits form at 283 K?
 
-Two measurements on the structured meshes of ``studies/holey_film.toml`` (docs/holey_film.md):
+Three measurements on the structured meshes of ``studies/holey_film.toml`` (docs/holey_film.md):
 
 * the **drained onset**: the scene's mechanics alone in equilibrium with the bath (mu = 0) along
   ``load.T`` = 299 ... 275 K, no seed, ``stability.monitor``; ``T_c`` is where the lowest
   eigenvalue of the drained tangent crosses zero (``fig13_holey_film.drained_onset``), on the
-  coarse (64 hexes), shipped (144) and, without ``--quick``, fine (512) meshes, with run times;
-* the **transient** of the scene as shipped (bath 283 K, seeded hole walls) on the coarse mesh
-  (and, without ``--quick``, the shipped one) to tbar 60, its holes measured at every step
-  (``fig13_holey_film.run_film``): the largest aspect ratio, whether perpendicular slits form,
-  and any loss of stability the transient monitor logs;
-* the **transient below the onset** (coarse 275 K, and without ``--quick`` shipped 279 K) to
-  tbar 45, with the scene's dashpot (``time.viscosity``) that carries it through the snap: when
-  the monitor first logs a loss of stability and when the slits form.
+  coarse (64 hexes) and medium (144) meshes and, without ``--quick``, the shipped (400) and fine
+  (576) ones, with run times;
+* the **transient at the paper's 283 K** (seeded hole walls, the scene's dashpot
+  ``time.viscosity``) to tbar 60, its holes measured at every step
+  (``fig13_holey_film.run_film``), on the coarse mesh and, without ``--quick``, the medium and
+  shipped ones: the largest aspect ratio, when the top face shows mutually perpendicular slits,
+  and the monitor's losses of stability;
+* the **transient below the onset** (coarse 275 K, and without ``--quick`` medium 279 K) to tbar
+  45: when the monitor first logs a loss of stability and when the slits form.
 
-What passes is the measured statement of docs/holey_film.md: an onset (``T_c``, or where the
-symmetric path ends in a Newton failure) is found on every mesh and rises with refinement, by
-less each time; the 283 K transient on these meshes (whose onsets lie below 283 K) forms no
-perpendicular slits (largest aspect ratio below 1.5) and loses no stability; and below the onset
-the mutually perpendicular slits form, after the monitor's first loss.
+What passes is the measured statement of docs/holey_film.md: an onset is found on every mesh and
+rises with refinement, by less each time; at 283 K a mesh whose onset lies below 283 K forms no
+slits and loses no stability, and one whose onset lies above it (the shipped mesh) forms the
+pattern at the top face after the monitor's first loss; and below the onset the slits form at
+both heights, after the monitor's first loss.
 """
 
 from __future__ import annotations
@@ -34,9 +35,9 @@ DESCRIPTION = ("Fig. 13 holey film: drained onset T_c per mesh (Q2, structured g
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_T = 283.0
-#: the transients' end (the scene's): past about tbar 70 the shipped mesh's steps shrink near a fold
+#: the transients' end (the scene's)
 T_END = 60.0
-#: a bath below each mesh's onset (coarse 278.64 K, shipped 281.79 K), and the runs' end there: the
+#: a bath below each mesh's onset (coarse 278.64 K, medium 281.79 K), and the runs' end there: the
 #: slits form at tbar 39-40 (docs/holey_film.md, "Through the snap")
 BELOW = {"coarse": 275.0, "medium": 279.0}
 T_END_BELOW = 45.0
@@ -71,13 +72,16 @@ def run(out, quick: bool = False):
     from splitgel.report import Report
 
     study = _study()
-    meshes = ["coarse", "medium"] + ([] if quick else ["fine"])
-    transients = ["coarse"] + ([] if quick else ["medium"])
+    meshes = ["coarse", "medium"] + ([] if quick else ["shipped", "fine"])
+    transients = ["coarse"] + ([] if quick else ["medium", "shipped"])
     rows = []
     with tempfile.TemporaryDirectory() as work:
         work = Path(work)
         onsets = [study.drained_onset(m, work / f"onset_{m}") for m in meshes]
         films = [_film(study, m, work / f"film_{m}", f"time.end={T_END}") for m in transients]
+        for f in films:
+            f["first_loss"] = next(((x["from"], x["tbar"]) for x in f["losses"] if x["event"] == "loss"), None)
+            f["onset"] = next(o["onset"] for o in onsets if o["mesh"] == f["mesh"])
         # below each mesh's onset: the dashpot of the scene (time.viscosity) carries the run through
         # the snap, and the slits must form, after the monitor's loss of stability
         below = []
@@ -93,9 +97,11 @@ def run(out, quick: bool = False):
                      "error": err if o is not onsets[-1] else float("nan"), "wall_time_s": o["wall_time_s"]})
     for f in films:
         aspects = [v for k, v in f["final"].items() if k.endswith(".aspect")]
-        rows.append({"series": "transient 283 K", "mesh": f["mesh"], "hexes": None, "T_c": None,
+        rows.append({"series": "transient 283 K", "mesh": f["mesh"], "hexes": None, "T_c": f["onset"],
                      "error": float("nan"), "wall_time_s": f["wall_time_s"], "max_aspect": max(aspects),
-                     "t_pattern": f["t_pattern"], "losses": len(f["losses"]), "t_end": f["t_end"]})
+                     "min_aspect": min(aspects), "t_pattern": f["t_pattern"], "t_pattern_top": f["t_pattern_top"],
+                     "first_loss": None if f["first_loss"] is None else f["first_loss"][1],
+                     "losses": len(f["losses"]), "t_end": f["t_end"]})
     for f in below:
         aspects = [v for k, v in f["final"].items() if k.endswith(".aspect")]
         rows.append({"series": f"transient {f['T']:g} K (below T_c)", "mesh": f["mesh"], "hexes": None, "T_c": None,
@@ -103,17 +109,24 @@ def run(out, quick: bool = False):
                      "min_aspect": min(aspects), "t_pattern": f["t_pattern"],
                      "first_loss": None if f["first_loss"] is None else f["first_loss"][1], "t_end": f["t_end"]})
     for r in rows:
-        for k in ("max_aspect", "min_aspect", "t_pattern", "first_loss", "losses", "t_end"):
+        for k in ("max_aspect", "min_aspect", "t_pattern", "t_pattern_top", "first_loss", "losses", "t_end"):
             r.setdefault(k, None)
     tc = [o["onset"] for o in onsets]
     found = None not in tc
     # as measured: T_c rises with refinement, by less at each refinement (converging)
     rising = found and all(b > a for a, b in zip(tc, tc[1:]))
-    converging = found and (len(tc) < 3 or abs(tc[2] - tc[1]) < abs(tc[1] - tc[0]))
-    no_slits = all(f["t_pattern"] is None and not f["losses"] and f["status"] == "ok" for f in films)
+    steps = [b - a for a, b in zip(tc, tc[1:])] if found else []
+    converging = found and all(b < a for a, b in zip(steps, steps[1:]))
+    # at 283 K: no slits where the mesh's onset lies below 283 K; the pattern at the top face,
+    # after the monitor's first loss, where it lies above
+    stable = [f for f in films if f["onset"] is not None and f["onset"] < PAPER_T]
+    unstable = [f for f in films if f["onset"] is not None and f["onset"] >= PAPER_T]
+    no_slits = all(f["t_pattern_top"] is None and not f["losses"] and f["status"] == "ok" for f in stable)
+    pattern = all(f["status"] == "ok" and f["t_pattern_top"] is not None and f["first_loss"] is not None
+                  and f["first_loss"][1] <= f["t_pattern_top"] for f in unstable)
     slits = all(f["status"] == "ok" and f["t_pattern"] is not None and f["first_loss"] is not None
                 and f["first_loss"][1] <= f["t_pattern"] for f in below)
-    passed = rising and converging and no_slits and slits
+    passed = rising and converging and no_slits and pattern and slits and len(stable) + len(unstable) == len(films)
     summary = ("Drained onset of the symmetric state (lowest eigenvalue of the drained tangent crossing zero "
                "on the static path 299 -> 275 K, no seed): " +
                ", ".join(f"{o['mesh']} ({o['hexes']} hexes) T_c = {o['T_c']:.2f} K in {o['wall_time_s']:.0f} s"
@@ -123,8 +136,11 @@ def run(out, quick: bool = False):
                " ".join(f"Transient at {PAPER_T:g} K on the {f['mesh']} mesh (seeded walls): to tbar "
                         f"{f['t_end']:.3g} in {f['wall_time_s']:.0f} s, largest aspect ratio "
                         f"{max(v for k, v in f['final'].items() if k.endswith('.aspect')):.3f}, "
-                        f"perpendicular slits: {_when(f['t_pattern'])}, "
-                        f"stability losses: {len(f['losses'])}." for f in films) +
+                        f"(its onset {f['onset']:.2f} K), perpendicular slits at the top face: "
+                        f"{_when(f['t_pattern_top'])}, at both heights: {_when(f['t_pattern'])}, "
+                        f"stability losses: {len(f['losses'])}"
+                        + (f" (the first in tbar {f['first_loss'][0]:.3g}-{f['first_loss'][1]:.3g})."
+                           if f["first_loss"] is not None else ".") for f in films) +
                " " +
                " ".join(f"Below T_c, {f['T']:g} K on the {f['mesh']} mesh (time.viscosity carries it through the "
                         f"snap): the monitor's first loss in tbar {f['first_loss'][0]:.3g}-{f['first_loss'][1]:.3g}, "
@@ -134,7 +150,8 @@ def run(out, quick: bool = False):
                         f"{f['t_end']:.3g}, {f['wall_time_s']:.0f} s." if f["first_loss"] is not None else
                         f"Below T_c, {f['T']:g} K on the {f['mesh']} mesh: no loss of stability logged, "
                         f"slits {_when(f['t_pattern'])}." for f in below) +
-               " Pass: an onset found on every mesh, rising with refinement and by less each time; no slits "
-               f"and no loss of stability at {PAPER_T:g} K on these meshes (their onsets lie below it); and "
-               "below the onset the slits form, after the monitor's first loss of stability.")
+               " Pass: an onset found on every mesh, rising with refinement and by less each time; at "
+               f"{PAPER_T:g} K no slits and no loss of stability on a mesh whose onset lies below it, and the "
+               "pattern at the top face after the monitor's first loss on one whose onset lies above it; and "
+               "below the onset the slits form at both heights, after the monitor's first loss of stability.")
     return Report(NAME, rows, summary=summary, passed=passed)
