@@ -106,7 +106,7 @@ def run(out, quick: bool = False):
         aspects = [v for k, v in f["final"].items() if k.endswith(".aspect")]
         rows.append({"series": f"transient {f['T']:g} K (below T_c)", "mesh": f["mesh"], "hexes": None, "T_c": None,
                      "error": float("nan"), "wall_time_s": f["wall_time_s"], "max_aspect": max(aspects),
-                     "min_aspect": min(aspects), "t_pattern": f["t_pattern"],
+                     "min_aspect": min(aspects), "t_pattern": f["t_pattern"], "t_pattern_top": f["t_pattern_top"],
                      "first_loss": None if f["first_loss"] is None else f["first_loss"][1], "t_end": f["t_end"]})
     for r in rows:
         for k in ("max_aspect", "min_aspect", "t_pattern", "t_pattern_top", "first_loss", "losses", "t_end"):
@@ -133,10 +133,10 @@ def run(out, quick: bool = False):
                          if o["T_c"] is not None else
                          (f"{o['mesh']}: path ends at {o['T_stop']:.2f} K (Newton) in {o['wall_time_s']:.0f} s"
                           if o["T_stop"] is not None else f"{o['mesh']}: no loss") for o in onsets) + ". " +
-               " ".join(f"Transient at {PAPER_T:g} K on the {f['mesh']} mesh (seeded walls): to tbar "
-                        f"{f['t_end']:.3g} in {f['wall_time_s']:.0f} s, largest aspect ratio "
+               " ".join(f"Transient at {PAPER_T:g} K on the {f['mesh']} mesh (its onset {f['onset']:.2f} K; "
+                        f"seeded walls): to tbar {f['t_end']:.3g} in {f['wall_time_s']:.0f} s, largest aspect ratio "
                         f"{max(v for k, v in f['final'].items() if k.endswith('.aspect')):.3f}, "
-                        f"(its onset {f['onset']:.2f} K), perpendicular slits at the top face: "
+                        "perpendicular slits at the top face: "
                         f"{_when(f['t_pattern_top'])}, at both heights: {_when(f['t_pattern'])}, "
                         f"stability losses: {len(f['losses'])}"
                         + (f" (the first in tbar {f['first_loss'][0]:.3g}-{f['first_loss'][1]:.3g})."
