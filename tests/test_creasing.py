@@ -97,3 +97,17 @@ def test_the_study_script_runs_and_checks_the_flat_layer(tmp_path):
     # (the shipped scene starts at h/H = 1.25, --small at 1.5; a fixed 1.5 failed the default run)
     crease_layer.main(["--small", "--out", str(tmp_path / "r"), "--set", "load.mu=[-0.152903, -0.091888, -0.076612]"])
     assert (tmp_path / "r" / "crease.csv").exists() and (tmp_path / "r" / "figures" / "crease_layer.png").exists()
+
+
+def test_the_rough_scene_file_is_the_study_rough_strip():
+    """studies/crease_rough.toml is crease_layer.rough_overrides() written out: the same problem
+    (mesh, seed, load path with the analytic flat layer's mu, contact, solver), only its name,
+    probes and output differ."""
+    import splitgel
+
+    study = splitgel.load_scene(crease_layer.SCENE, crease_layer.rough_overrides())
+    shipped = splitgel.load_scene(crease_layer.SCENE.parent / "crease_rough.toml")
+    for sec in set(study) - {"scene", "output"}:
+        assert shipped[sec] == study[sec], sec
+    assert shipped["scene"]["physics"] == study["scene"]["physics"]
+    assert shipped["scene"]["kind"] == study["scene"]["kind"]
