@@ -57,6 +57,8 @@ SIDE, RADIUS, THICKNESS = 3.0, 1.0, 1.0
 #: (coarse 2 2 2, medium 3 3 2, shipped 5 5 2, fine 6 6 2: 64, 144, 400 and 576 hexes)
 MESHES = {"coarse": "holey_film_coarse.msh", "medium": "holey_film_medium.msh", "shipped": "holey_film.msh",
           "fine": "holey_film_fine.msh"}
+#: their cells along each quarter arc (= out from each hole): the resolution the onset follows
+ARC_CELLS = {"coarse": 2, "medium": 3, "shipped": 5, "fine": 6}
 #: a slit's faces are taken to touch when its opening falls below this fraction of the initial one
 CONTACT = 0.05
 #: the drained path of :func:`drained_onset` (K): 303 K (the mesh state) down to the chi fit's range

@@ -169,3 +169,47 @@ def test_coarse_film_below_its_onset_forms_the_diamond_pattern(tmp_path):
         assert min(f[f"{h}{i}.aspect"] for i in range(4)) > 1.5
         assert [f[f"{h}{i}.angle"] for i in range(4)] == pytest.approx([0.0, 90.0, 90.0, 0.0], abs=15.0)
     assert splitgel.Run(tmp_path / "film").summary["mass_error"] < 1e-8
+
+
+def _canned_onset(tc):
+    def onset(mesh, out, temps=None, sets=()):
+        return {"mesh": mesh, "hexes": 1, "T_c": tc[mesh], "T_stop": None, "onset": tc[mesh],
+                "lambda_min": {}, "wall_time_s": 1.0, "status": "ok"}
+    return onset
+
+
+def _canned_film(top, both, loss):
+    def film(study, mesh, out, *sets):
+        below = any(s.startswith("bath.T=") for s in sets)
+        aspects = {f"{h}{i}.aspect": 2.0 if (below or top[mesh]) else 1.02 for h in ("top", "mid") for i in range(4)}
+        t_top = 40.0 if (below or top[mesh]) else None
+        return {"t_pattern": 41.0 if (below or both[mesh]) else None, "t_pattern_top": t_top, "t_contact": None,
+                "t_end": 60.0, "steps": 10, "wall_time_s": 1.0, "status": "ok", "message": "", "final": aspects,
+                "mesh": mesh,
+                "losses": [{"event": "loss", "from": 30.0, "tbar": loss}] if (below or top[mesh]) else []}
+    return film
+
+
+@pytest.mark.parametrize("shipped_top, passed", [(True, True), (False, False)])
+def test_validation_asks_each_mesh_for_what_its_own_onset_implies(monkeypatch, tmp_path, shipped_top, passed):
+    """validate holey_film (full) on canned runs: a 283 K transient must form no slits on a mesh whose
+    onset lies below 283 K and the top face's pattern, after the first loss, on one whose onset lies
+    above it; the onsets must rise by less each time."""
+    import sys
+
+    sys.path.insert(0, str(ROOT / "validation"))
+    sys.path.insert(0, str(ROOT / "studies"))
+    import fig13_holey_film as study
+    import holey_film as case
+
+    tc = {"coarse": 278.64, "medium": 281.79, "shipped": 285.48, "fine": 286.49}
+    monkeypatch.setattr(study, "drained_onset", _canned_onset(tc))
+    monkeypatch.setattr(case, "_film", _canned_film({"coarse": False, "medium": False, "shipped": shipped_top},
+                                                    {"coarse": False, "medium": False, "shipped": False}, 31.0))
+    report = case.run(tmp_path, quick=False)
+    assert report.passed is passed
+    rows = [r for r in report.rows if r["series"] == "transient 283 K"]
+    assert [r["mesh"] for r in rows] == ["coarse", "medium", "shipped"]
+    # onsets that stop converging fail the case
+    tc["fine"] = 290.0
+    assert case.run(tmp_path, quick=False).passed is False
