@@ -19,8 +19,7 @@ What passes is the measured statement of docs/holey_film.md: an onset is found o
 rises with refinement, by less per added cell along the arc each time; at 283 K a mesh whose
 onset lies below 283 K forms no slits and loses no stability, and one whose onset lies above it
 (the shipped mesh) forms the pattern at the top face after the monitor's first loss; and below
-the onset the slits form at
-both heights, after the monitor's first loss.
+the onset the slits form at both heights, after the monitor's first loss.
 """
 
 from __future__ import annotations
