@@ -23,18 +23,19 @@ slit's faces, taken as an opening below ``CONTACT`` x the initial one.
 
 What comes out (docs/holey_film.md): the onset of instability of the symmetric drained state
 moves up with the mesh (T_c = 278.6, 281.8, 284.0, 285.5, 286.5 K with 2 ... 6 cells along each
-quarter arc and out from each hole; not converged, extrapolated 288.5-296 K), so whether a mesh
+quarter arc and out from each hole; not converged, extrapolated 288.5-307 K), so whether a mesh
 forms slits at the paper's 283 K depends on whether its onset lies above 283 K.  On the shipped
-mesh (5 x 5 x 2, T_c 285.5 K) it does: the symmetric state loses stability at tbar ~15 and the
-holes snap, in a cascade, into the diamond-plate slits, which the scene's dashpot
+mesh (6 x 6 x 2, T_c 286.5 K) it does: the symmetric state loses stability at tbar ~14 and the
+holes snap, in cascades, into the diamond-plate slits, which the scene's dashpot
 (``time.viscosity = 1e-3``) lets the run follow (a quasi-static mechanics stalls at the first
-snap); the top face shows the pattern by tbar ~45, mid-thickness (nearer the bonded bottom)
-lags.  On the coarse and medium meshes (onsets below 283 K) the holes close almost uniformly at
-283 K; below their onsets they form the pattern (coarse at 275 K by tbar 39.4, the test's
-case).  Checked here: the solvent's conservation (``mass_error``) and the initial rims (round
-to the seed).
+snap): the top face shows the pattern from tbar 30.5, mid-thickness too from 42.3 (aspect ratios
+2.2-2.7 at the top at tbar 60).  On the 5 x 5 x 2 mesh ("fine") the top face shows it over tbar
+43.6-75.3, mid-thickness lagging; on the coarse and medium meshes (onsets below 283 K) the holes
+close almost uniformly at 283 K, and form the pattern below their onsets (coarse at 275 K by tbar
+39.4, the test's case).  Checked here: the solvent's conservation (``mass_error``) and the
+initial rims (round to the seed).
 
-    python studies/fig13_holey_film.py --out fig13/                   # the shipped 400-hex mesh, ~15 min
+    python studies/fig13_holey_film.py --out fig13/                   # the shipped 576-hex mesh, ~35-65 min
     python studies/fig13_holey_film.py --out fig13/ --mesh coarse --set bath.T=275.0   # 64 hexes, 1 min
 """
 
@@ -54,11 +55,11 @@ SCENE = HERE / "holey_film.toml"
 #: the cell of the scene (docs/holey_film.md)
 SIDE, RADIUS, THICKNESS = 3.0, 1.0, 1.0
 #: the shipped meshes (docs/examples/gmsh_holey_cell.py --structured --arc A --radial R --layers L)
-#: (coarse 2 2 2, medium 3 3 2, shipped 5 5 2, fine 6 6 2: 64, 144, 400 and 576 hexes)
-MESHES = {"coarse": "holey_film_coarse.msh", "medium": "holey_film_medium.msh", "shipped": "holey_film.msh",
-          "fine": "holey_film_fine.msh"}
+#: (coarse 2 2 2, medium 3 3 2, fine 5 5 2, shipped 6 6 2: 64, 144, 400 and 576 hexes), coarsest first
+MESHES = {"coarse": "holey_film_coarse.msh", "medium": "holey_film_medium.msh", "fine": "holey_film_fine.msh",
+          "shipped": "holey_film.msh"}
 #: their cells along each quarter arc (= out from each hole): the resolution the onset follows
-ARC_CELLS = {"coarse": 2, "medium": 3, "shipped": 5, "fine": 6}
+ARC_CELLS = {"coarse": 2, "medium": 3, "fine": 5, "shipped": 6}
 #: a slit's faces are taken to touch when its opening falls below this fraction of the initial one
 CONTACT = 0.05
 #: the drained path of :func:`drained_onset` (K): 303 K (the mesh state) down to the chi fit's range

@@ -92,7 +92,7 @@ def test_pattern_criterion():
     assert not perpendicular_pattern([hs(2.0, 0.0), hs(2.0, 70.0), hs(2.0, 90.0), hs(2.0, 0.0)], pairs)
     assert perpendicular_pattern([hs(2.0, 10.0), hs(2.0, 95.0), hs(2.0, 95.0), hs(2.0, 10.0)], pairs)
     # the study asks for it at each height and at both: the top face's slits with mid-thickness
-    # lagging (two holes at 1.3, as on the shipped mesh at 283 K) are the top's pattern only
+    # lagging (two holes at 1.3, as on the 5 x 5 x 2 mesh at 283 K) are the top's pattern only
     import sys
 
     sys.path.insert(0, str(ROOT / "studies"))
@@ -202,7 +202,7 @@ def test_validation_asks_each_mesh_for_what_its_own_onset_implies(monkeypatch, t
     import fig13_holey_film as study
     import holey_film as case
 
-    tc = {"coarse": 278.64, "medium": 281.79, "shipped": 285.48, "fine": 286.49}
+    tc = {"coarse": 278.64, "medium": 281.79, "fine": 285.48, "shipped": 286.49}
     monkeypatch.setattr(study, "drained_onset", _canned_onset(tc))
     monkeypatch.setattr(case, "_film", _canned_film({"coarse": False, "medium": False, "shipped": shipped_top},
                                                     {"coarse": False, "medium": False, "shipped": False}, 31.0))
@@ -211,5 +211,5 @@ def test_validation_asks_each_mesh_for_what_its_own_onset_implies(monkeypatch, t
     rows = [r for r in report.rows if r["series"] == "transient 283 K"]
     assert [r["mesh"] for r in rows] == ["coarse", "medium", "shipped"]
     # onsets that stop converging fail the case
-    tc["fine"] = 290.0
+    tc["shipped"] = 290.0
     assert case.run(tmp_path, quick=False).passed is False

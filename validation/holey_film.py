@@ -5,7 +5,7 @@ Three measurements on the structured meshes of ``studies/holey_film.toml`` (docs
 * the **drained onset**: the scene's mechanics alone in equilibrium with the bath (mu = 0) along
   ``load.T`` = 299 ... 275 K, no seed, ``stability.monitor``; ``T_c`` is where the lowest
   eigenvalue of the drained tangent crosses zero (``fig13_holey_film.drained_onset``), on the
-  coarse (64 hexes) and medium (144) meshes and, without ``--quick``, the shipped (400) and fine
+  coarse (64 hexes) and medium (144) meshes and, without ``--quick``, the fine (400) and shipped
   (576) ones, with run times;
 * the **transient at the paper's 283 K** (seeded hole walls, the scene's dashpot
   ``time.viscosity``) to tbar 60, its holes measured at every step
@@ -72,7 +72,7 @@ def run(out, quick: bool = False):
     from splitgel.report import Report
 
     study = _study()
-    meshes = ["coarse", "medium"] + ([] if quick else ["shipped", "fine"])
+    meshes = ["coarse", "medium"] + ([] if quick else ["fine", "shipped"])
     transients = ["coarse"] + ([] if quick else ["medium", "shipped"])
     rows = []
     with tempfile.TemporaryDirectory() as work:
