@@ -76,7 +76,7 @@ def measure(points, u, tol=0.03):
 
     ``tol`` is the relative distance from the radius within which a node is on a hole's wall: it
     must exceed the seed's offsets and stay below the first cell out from the wall (0.044 on the
-    finest of :data:`MESHES`, 0.061 on the shipped one).
+    shipped mesh, the finest of :data:`MESHES`).
     """
     from splitgel.analysis.holes import corner_holes, shapes_at
 

@@ -30,8 +30,8 @@ from pathlib import Path
 
 NAME = "holey_film"
 DESCRIPTION = ("Fig. 13 holey film: drained onset T_c per mesh (Q2, structured gmsh hexes), the 283 K "
-               "transient's hole shapes (no slits on meshes whose onset is below 283 K) and the slits below "
-               "the onset")
+               "transient's hole shapes (no slits on meshes whose onset is below 283 K, the diamond-plate "
+               "slits on the shipped one, whose onset lies above) and the slits below the onset")
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER_T = 283.0
