@@ -35,7 +35,7 @@ close almost uniformly at 283 K, and form the pattern below their onsets (coarse
 39.4, the test's case).  Checked here: the solvent's conservation (``mass_error``) and the
 initial rims (round to the seed).
 
-    python studies/fig13_holey_film.py --out fig13/                   # the shipped 576-hex mesh, ~35-65 min
+    python studies/fig13_holey_film.py --out fig13/                   # the shipped 576-hex mesh, ~1 h
     python studies/fig13_holey_film.py --out fig13/ --mesh coarse --set bath.T=275.0   # 64 hexes, 1 min
 """
 
