@@ -102,7 +102,7 @@ def _row(t, shapes):
     # the holes cannot deform, so mid-thickness lags: both are kept, and "pattern" asks for both
     for k in shapes:
         row[f"pattern.{k}"] = int(pattern(shapes, (k,)))
-    row["pattern"] = int(pattern(shapes))
+    row["pattern"] = int(all(row[f"pattern.{k}"] for k in shapes))
     return row
 
 

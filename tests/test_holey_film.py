@@ -186,7 +186,8 @@ def _canned_film(top, both, loss):
         return {"t_pattern": 41.0 if (below or both[mesh]) else None, "t_pattern_top": t_top, "t_contact": None,
                 "t_end": 60.0, "steps": 10, "wall_time_s": 1.0, "status": "ok", "message": "", "final": aspects,
                 "mesh": mesh,
-                "losses": [{"event": "loss", "from": 30.0, "tbar": loss}] if (below or top[mesh]) else []}
+                "losses": [{"event": "loss", "from": 30.0, "tbar": loss}] if (below or top[mesh]) else [],
+                "first_loss": (30.0, loss) if (below or top[mesh]) else None}
     return film
 
 

@@ -60,6 +60,7 @@ def _film(study, mesh, out, *sets):
                                               "output.figures=false", *sets])
     res = study.run_film(scene, out)
     res["losses"] = splitgel.Run(out).summary.get("stability", {}).get("losses", [])
+    res["first_loss"] = next(((x["from"], x["tbar"]) for x in res["losses"] if x["event"] == "loss"), None)
     res["mesh"] = mesh
     return res
 
@@ -80,14 +81,12 @@ def run(out, quick: bool = False):
         onsets = [study.drained_onset(m, work / f"onset_{m}") for m in meshes]
         films = [_film(study, m, work / f"film_{m}", f"time.end={T_END}") for m in transients]
         for f in films:
-            f["first_loss"] = next(((x["from"], x["tbar"]) for x in f["losses"] if x["event"] == "loss"), None)
             f["onset"] = next(o["onset"] for o in onsets if o["mesh"] == f["mesh"])
         # below each mesh's onset: the dashpot of the scene (time.viscosity) carries the run through
         # the snap, and the slits must form, after the monitor's loss of stability
         below = []
         for m in ["coarse"] + ([] if quick else ["medium"]):
             res = _film(study, m, work / f"below_{m}", f"bath.T={BELOW[m]}", f"time.end={T_END_BELOW}")
-            res["first_loss"] = next(((x["from"], x["tbar"]) for x in res["losses"] if x["event"] == "loss"), None)
             res["T"] = BELOW[m]
             below.append(res)
     best = onsets[-1]["onset"]

@@ -345,7 +345,13 @@ class StabilityMonitor:
         else:
             kind = "bifurcation" if k == 1 else f"{k} bifurcations"
         what = "loss" if n1 > n0 else "regain"
-        rec = {"event": what, "kind": kind, "from": v0, "to": v1, "lambda_min": [l0, l1], "negative": [n0, n1]}
+        rec = {"event": what, "kind": kind, "from": v0, "to": v1, "lambda_min": [l0, l1], "negative": [n0, n1],
+               "region": self.region()}
         self.losses.append(rec)
-        log.warning("stability %s between %s and %s (lambda_min %.3g -> %.3g, %d -> %d negative): %s", what, v0,
-                    v1, l0, l1, n0, n1, kind)
+        log.warning("stability %s between %s and %s (lambda_min %.3g -> %.3g, %d -> %d negative): %s; %s", what,
+                    v0, v1, l0, l1, n0, n1, kind, describe_region(rec["region"]))
+
+    def region(self) -> dict:
+        """Where the critical mode of the last computed point lives (:func:`mode_region`): a mode
+        at one wall node is a mesh-scale fold, one over the whole part a pattern."""
+        return mode_region(self.mech.basis, self.mode, boundaries=self.mech.mesh.boundaries)

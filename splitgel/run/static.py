@@ -52,7 +52,6 @@ def static_points(scene, built: dict | None = None):
         of the last converged point (None if there was none).
     """
     from ..mechanics import ContinuationStopped
-    from ..mechanics.stability import describe_region, mode_region
 
     setup = as_setup(scene)
     built = built or build_static(setup)
@@ -92,12 +91,6 @@ def static_points(scene, built: dict | None = None):
                 lam = monitor(res.u, mu, T, value, extra.get("dparam_ds", direction))
                 row.update({"stability.lambda_min": lam,
                             "stability.negative": monitor.negative if lam is not None else None})
-                for ev in monitor.losses[n_losses:]:
-                    # where the critical mode lives, as the transient monitor says: a mode at one
-                    # wall node is a mesh-scale fold, one over the whole part a pattern
-                    ev["region"] = mode_region(mech.basis, monitor.mode, boundaries=mech.mesh.boundaries)
-                    log.info("stability %s between %s = %s and %s (%s): %s", ev["event"], param, ev["from"],
-                             ev["to"], ev["kind"], describe_region(ev["region"]))
                 if perturb:
                     new = [e for e in monitor.losses[n_losses:] if e["event"] == "loss"]
                     row["stability.perturbed"] = 0

@@ -58,7 +58,7 @@ class TransientStability:
 
     def columns(self, state: CoupledState) -> dict:
         """The history cells of this state (empty where not computed); acts on a new loss."""
-        from ..mechanics.stability import describe_region, mode_region
+        from ..mechanics.stability import describe_region
 
         if state.step % self.every:
             return {"stability.lambda_min": None, "stability.negative": None}
@@ -69,9 +69,8 @@ class TransientStability:
             # nothing before it to compare with: a state that is unstable when first seen is a loss too
             self.monitor.losses.append({"event": "loss", "kind": "unstable when first monitored", "from": None,
                                         "to": state.t, "lambda_min": [None, lam],
-                                        "negative": [None, self.monitor.negative]})
+                                        "negative": [None, self.monitor.negative], "region": self.monitor.region()})
         for ev in self.monitor.losses[seen:]:
-            ev["region"] = mode_region(self.mech.basis, self.monitor.mode, boundaries=self.mech.mesh.boundaries)
             ev.update(tbar=state.t, t_s=state.t * self.time_scale_s, step=state.step)
             log.warning("stability %s at tbar = %.6g (step %d): lambda_min = %.4g, %s negative eigenvalue(s); %s",
                         ev["event"], state.t, state.step, lam, self.monitor.negative, describe_region(ev["region"]))
